@@ -1,0 +1,106 @@
+"""DeepMind Control locomotion tasks as prompt-goal gymnasium envs.
+
+Observation: see :class:`founder_gym.envs.prompt_env.PromptEnv`; ``image`` comes from
+camera 0 (quadruped: camera 2) and ``state`` is dm_control's observation dict, flattened.
+Actions are in [-1, 1] and repeated ``action_repeat`` (2) times: 500 agent steps per
+episode. Episodes end by truncation only.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from founder_gym.envs.dmc_tasks import CAMERAS, make_dmc
+from founder_gym.envs.prompt_env import PromptEnv
+from founder_gym.envs.rendering import FastCamera, RenderSettings
+
+DEFAULT_ACTION_REPEAT = 2
+
+
+def flatten_observation(observation: dict[str, Any]) -> np.ndarray:
+    """dm_control's observation dict as one float32 vector, keys in order."""
+    return np.concatenate([np.asarray(v, np.float32).ravel() for v in observation.values()])
+
+
+class DMCEnv(PromptEnv):
+    """One DMC locomotion task (``founder/{domain}-{task}-v0``).
+
+    Args:
+        domain: ``"cheetah"``, ``"walker"``, ``"stickman"`` or ``"quadruped"``.
+        task: ``"stand"``, ``"walk"``, ``"run"`` or ``"flip"`` (as the domain has them).
+        image_size: side of the square ``image`` observation.
+        camera: camera id or name; default camera 0, quadruped camera 2.
+        action_repeat: simulator control steps per agent step.
+        render_settings: render quality (default: fast, no shadows or reflections).
+        prompt: default text prompt (default: the paper's prompt for this task).
+        render_mode: ``"rgb_array"`` or None.
+    """
+
+    def __init__(
+        self,
+        domain: str,
+        task: str,
+        image_size: int = 64,
+        camera: int | str | None = None,
+        action_repeat: int = DEFAULT_ACTION_REPEAT,
+        render_settings: RenderSettings | None = None,
+        prompt: str | None = None,
+        render_mode: str | None = None,
+    ) -> None:
+        if not isinstance(action_repeat, int) or action_repeat < 1:
+            raise ValueError(f"action_repeat must be a positive int, got {action_repeat!r}")
+        self._dmc = make_dmc(domain, task)
+        self.physics = self._dmc.physics
+        action_spec = self._dmc.action_spec()
+        state_dim = flatten_observation(self._dmc.task.get_observation(self.physics)).shape[0]
+        super().__init__(
+            f"{domain}-{task}",
+            spaces.Box(-1.0, 1.0, action_spec.shape, np.float32),
+            state_dim,
+            image_size=image_size,
+            prompt=prompt,
+            render_mode=render_mode,
+        )
+        self.action_repeat = action_repeat
+        self.camera_id = CAMERAS[domain] if camera is None else camera
+        self._camera = FastCamera(
+            self.physics, image_size, image_size, self.camera_id, render_settings
+        )
+        self._dmc_obs: dict[str, Any] | None = None
+
+    def _reset_world(self) -> None:
+        # dm_control draws the initial state from the task's RandomState: derive it from
+        # np_random so that a seeded reset is reproducible and unseeded ones continue.
+        self._dmc.task._random = np.random.RandomState(self.np_random.integers(2**31))
+        self._dmc_obs = self._dmc.reset().observation
+
+    def _step_world(self, action: np.ndarray) -> tuple[float, bool, bool, dict[str, Any]]:
+        if self._dmc_obs is None:
+            raise RuntimeError("call reset() before step()")
+        action = np.clip(action, -1.0, 1.0)
+        reward = 0.0
+        truncated = False
+        for _ in range(self.action_repeat):
+            time_step = self._dmc.step(action)
+            reward += time_step.reward or 0.0
+            if time_step.last():
+                truncated = True
+                break
+        self._dmc_obs = time_step.observation
+        return reward, False, truncated, {}
+
+    def _image(self) -> np.ndarray:
+        return self._camera.render()
+
+    def _state(self) -> np.ndarray:
+        return flatten_observation(self._dmc_obs)
+
+    def close(self) -> None:
+        """Free the renderer."""
+        if getattr(self, "_camera", None) is not None:
+            self._camera.close()
+            self._camera = None
+        super().close()

@@ -1,0 +1,146 @@
+"""The paper's DMC locomotion tasks as dm_control environments.
+
+dm_control provides walker stand/walk/run, cheetah run and quadruped walk/run. The other
+tasks of the FOUNDER paper are defined here on dm_control's own models:
+
+- cheetah stand (on its back legs, like a human):
+  ``tol(highest foot z, [1.0, inf), margin 0.5) * tol(lowest foot z, (-inf, 0.15], margin 0.225)``
+  with the default gaussian sigmoid, feet = ``bfoot`` and ``ffoot`` bodies.
+- cheetah flip: ``tol(L_y, [5, inf), margin 5, value_at_margin 0, linear)``, ``L_y`` the
+  angular momentum of the torso subtree about y.
+- walker flip: ``standing * (5 * tol(L_y, [5, inf), margin 5, 0, linear) + 1) / 6`` with
+  walker's own ``standing`` term.
+- quadruped stand: ``(1 + torso_upright) / 2``.
+- stickman stand/walk/run/flip: :mod:`founder_gym.envs.stickman`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from functools import partial
+
+from dm_control.rl import control
+from dm_control.suite import cheetah, quadruped, walker
+from dm_control.utils import rewards
+
+from founder_gym.envs import stickman
+
+SPIN_SPEED = 5.0
+CHEETAH_STAND_HIGH_FOOT = 1.0
+CHEETAH_STAND_LOW_FOOT = 0.15
+
+
+def _spin(angular_momentum_y: float) -> float:
+    return rewards.tolerance(
+        angular_momentum_y,
+        bounds=(SPIN_SPEED, float("inf")),
+        margin=SPIN_SPEED,
+        value_at_margin=0,
+        sigmoid="linear",
+    )
+
+
+class CheetahStand(cheetah.Cheetah):
+    """Cheetah balancing upright on its back foot, front foot high."""
+
+    def get_reward(self, physics: cheetah.Physics) -> float:
+        feet_z = physics.named.data.xpos[["bfoot", "ffoot"], "z"]
+        high = rewards.tolerance(
+            float(feet_z.max()),
+            bounds=(CHEETAH_STAND_HIGH_FOOT, float("inf")),
+            margin=CHEETAH_STAND_HIGH_FOOT / 2,
+        )
+        low = rewards.tolerance(
+            float(feet_z.min()),
+            bounds=(-float("inf"), CHEETAH_STAND_LOW_FOOT),
+            margin=1.5 * CHEETAH_STAND_LOW_FOOT,
+        )
+        return float(high * low)
+
+
+class CheetahFlip(cheetah.Cheetah):
+    """Cheetah spinning about the y axis."""
+
+    def get_reward(self, physics: cheetah.Physics) -> float:
+        return float(_spin(physics.named.data.subtree_angmom["torso"][1]))
+
+
+class WalkerFlip(walker.PlanarWalker):
+    """Walker spinning about the y axis while keeping height."""
+
+    def __init__(self, random=None) -> None:
+        super().__init__(move_speed=0, random=random)
+
+    def get_reward(self, physics: walker.Physics) -> float:
+        stand_reward = super().get_reward(physics)  # move_speed 0: the standing term alone
+        spin = _spin(physics.named.data.subtree_angmom["torso"][1])
+        return float(stand_reward * (5 * spin + 1) / 6)
+
+
+class QuadrupedStand(quadruped.Move):
+    """Quadruped keeping its torso upright."""
+
+    def __init__(self, random=None) -> None:
+        super().__init__(desired_speed=0, random=random)
+
+    def get_reward(self, physics: quadruped.Physics) -> float:
+        return float((1 + physics.torso_upright()) / 2)
+
+
+def _cheetah(task_cls: type[cheetah.Cheetah]) -> Callable[..., control.Environment]:
+    def build(random=None) -> control.Environment:
+        physics = cheetah.Physics.from_xml_string(*cheetah.get_model_and_assets())
+        return control.Environment(
+            physics, task_cls(random=random), time_limit=cheetah._DEFAULT_TIME_LIMIT
+        )
+
+    return build
+
+
+def _walker_flip(random=None) -> control.Environment:
+    physics = walker.Physics.from_xml_string(*walker.get_model_and_assets())
+    return control.Environment(
+        physics,
+        WalkerFlip(random=random),
+        time_limit=walker._DEFAULT_TIME_LIMIT,
+        control_timestep=walker._CONTROL_TIMESTEP,
+    )
+
+
+def _quadruped_stand(random=None) -> control.Environment:
+    physics = quadruped.Physics.from_xml_string(quadruped.make_model(), quadruped.common.ASSETS)
+    return control.Environment(
+        physics,
+        QuadrupedStand(random=random),
+        time_limit=quadruped._DEFAULT_TIME_LIMIT,
+        control_timestep=quadruped._CONTROL_TIMESTEP,
+    )
+
+
+BUILDERS: dict[tuple[str, str], Callable[..., control.Environment]] = {
+    ("cheetah", "stand"): _cheetah(CheetahStand),
+    ("cheetah", "run"): cheetah.run,
+    ("cheetah", "flip"): _cheetah(CheetahFlip),
+    ("walker", "stand"): walker.stand,
+    ("walker", "walk"): walker.walk,
+    ("walker", "run"): walker.run,
+    ("walker", "flip"): _walker_flip,
+    ("quadruped", "stand"): _quadruped_stand,
+    ("quadruped", "walk"): quadruped.walk,
+    ("quadruped", "run"): quadruped.run,
+    **{("stickman", t): partial(stickman.make, t) for t in ("stand", "walk", "run", "flip")},
+}
+
+CAMERAS: dict[str, int] = {"cheetah": 0, "walker": 0, "stickman": 0, "quadruped": 2}
+
+
+def make_dmc(domain: str, task: str, random=None) -> control.Environment:
+    """Build one of the paper's DMC tasks as a dm_control environment.
+
+    Raises:
+        ValueError: unknown domain/task pair.
+    """
+    if (domain, task) not in BUILDERS:
+        known = ", ".join(f"{d}-{t}" for d, t in BUILDERS)
+        raise ValueError(f"unknown DMC task {domain}-{task}; known: {known}")
+    return BUILDERS[(domain, task)](random=random)

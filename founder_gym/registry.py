@@ -1,0 +1,45 @@
+"""Every gymnasium id of founder-gym, registered in one place.
+
+Ids are ``founder/{domain}-{task}-v0``. Entry points are strings, so registering loads no
+simulator: the env module is imported by ``gymnasium.make``.
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+
+from founder_gym.tasks import TASKS, TaskSpec
+
+_ENTRY_POINTS: dict[str, str] = {
+    "cheetah": "founder_gym.envs.dmc:DMCEnv",
+    "walker": "founder_gym.envs.dmc:DMCEnv",
+    "stickman": "founder_gym.envs.dmc:DMCEnv",
+    "quadruped": "founder_gym.envs.dmc:DMCEnv",
+    "reach": "founder_gym.envs.reach:ReachEnv",
+}
+
+
+def _kwargs(spec: TaskSpec) -> dict[str, str]:
+    if spec.domain == "reach":
+        return {"target": spec.task}
+    return {"domain": spec.domain, "task": spec.task}
+
+
+def register_all() -> list[str]:
+    """Register every task of :data:`founder_gym.tasks.TASKS`; return the ids (idempotent)."""
+    ids = []
+    for spec in TASKS.values():
+        if spec.env_id not in gym.registry:
+            gym.register(
+                id=spec.env_id,
+                entry_point=_ENTRY_POINTS[spec.domain],
+                kwargs=_kwargs(spec),
+                max_episode_steps=spec.episode_steps,
+            )
+        ids.append(spec.env_id)
+    return ids
+
+
+def registered_ids(domain: str | None = None) -> list[str]:
+    """The founder-gym ids, optionally of one domain only."""
+    return [s.env_id for s in TASKS.values() if domain is None or s.domain == domain]
