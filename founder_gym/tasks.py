@@ -113,7 +113,9 @@ def get_task(task_or_id: str) -> TaskSpec:
         KeyError: the task is unknown; the message lists the known tasks.
     """
     if not isinstance(task_or_id, str):
-        raise TypeError(f"task must be a task name or env id string, got {type(task_or_id).__name__}")
+        raise TypeError(
+            f"task must be a task name or env id string, got {type(task_or_id).__name__}"
+        )
     name = _strip_id(task_or_id)
     if name not in TASKS:
         known = ", ".join(sorted(TASKS))

@@ -37,6 +37,8 @@ class DMCEnv(PromptEnv):
         render_settings: render quality (default: fast, no shadows or reflections).
         prompt: default text prompt (default: the paper's prompt for this task).
         render_mode: ``"rgb_array"`` or None.
+        pixels: render ``image``; with False it stays all zeros and no renderer is created
+            (for state-only work such as training privileged experts).
     """
 
     def __init__(
@@ -49,6 +51,7 @@ class DMCEnv(PromptEnv):
         render_settings: RenderSettings | None = None,
         prompt: str | None = None,
         render_mode: str | None = None,
+        pixels: bool = True,
     ) -> None:
         if not isinstance(action_repeat, int) or action_repeat < 1:
             raise ValueError(f"action_repeat must be a positive int, got {action_repeat!r}")
@@ -66,8 +69,10 @@ class DMCEnv(PromptEnv):
         )
         self.action_repeat = action_repeat
         self.camera_id = CAMERAS[domain] if camera is None else camera
-        self._camera = FastCamera(
-            self.physics, image_size, image_size, self.camera_id, render_settings
+        self._camera = (
+            FastCamera(self.physics, image_size, image_size, self.camera_id, render_settings)
+            if pixels
+            else None
         )
         self._dmc_obs: dict[str, Any] | None = None
 
@@ -93,6 +98,8 @@ class DMCEnv(PromptEnv):
         return reward, False, truncated, {}
 
     def _image(self) -> np.ndarray:
+        if self._camera is None:
+            return np.zeros(self.observation_space["image"].shape, np.uint8)
         return self._camera.render()
 
     def _state(self) -> np.ndarray:

@@ -13,7 +13,7 @@ custom prompt changes what the agent is told, never what it is scored on.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
@@ -36,7 +36,7 @@ class PromptEnv(gym.Env):
     :meth:`_state`, and call ``super().__init__`` with the state dimension and action space.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 25}
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 25}
 
     def __init__(
         self,
@@ -110,7 +110,9 @@ class PromptEnv(gym.Env):
         """One agent step with the task's ground-truth reward."""
         action = np.asarray(action, dtype=np.float32)
         if action.shape != self.action_space.shape:
-            raise ValueError(f"action must have shape {self.action_space.shape}, got {action.shape}")
+            raise ValueError(
+                f"action must have shape {self.action_space.shape}, got {action.shape}"
+            )
         reward, terminated, truncated, info = self._step_world(action)
         return self._observation(), float(reward), terminated, truncated, info
 

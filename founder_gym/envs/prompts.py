@@ -49,7 +49,9 @@ def validate_text_prompt(prompt: Any) -> str:
     if not prompt.strip():
         raise ValueError(f"prompt must contain text, got {prompt!r}")
     if len(prompt) > PROMPT_MAX_LENGTH:
-        raise ValueError(f"prompt is {len(prompt)} characters long; the limit is {PROMPT_MAX_LENGTH}")
+        raise ValueError(
+            f"prompt is {len(prompt)} characters long; the limit is {PROMPT_MAX_LENGTH}"
+        )
     bad = sorted(set(prompt) - set(PROMPT_CHARSET))
     if bad:
         raise ValueError(

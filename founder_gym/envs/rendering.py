@@ -4,20 +4,16 @@ Software OpenGL (Mesa) spends most of a frame on shadow maps, reflections and
 multisampling. :class:`RenderSettings` turns them down; :class:`FastCamera` creates one
 dm_control camera per env and reuses it for every frame.
 
-Importing this module sets ``MUJOCO_GL=egl`` when the user has not chosen a backend, so it
-must be imported before ``mujoco`` or ``dm_control``.
+The OpenGL backend is chosen by ``founder_gym.envs`` (``MUJOCO_GL=egl`` unless set).
 """
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 
-os.environ.setdefault("MUJOCO_GL", "egl")
-
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
-from dm_control.mujoco.engine import Camera, Physics  # noqa: E402
+import mujoco
+import numpy as np
+from dm_control.mujoco.engine import Camera, Physics
 
 
 @dataclass(frozen=True)

@@ -18,13 +18,11 @@ import collections
 from pathlib import Path
 
 import numpy as np
+from dm_control import mujoco
 from dm_control.rl import control
 from dm_control.suite import base, common
 from dm_control.suite.utils import randomizers
 from dm_control.utils import rewards
-
-
-from dm_control import mujoco
 
 XML_PATH = Path(__file__).with_name("assets") / "stickman.xml"
 CONTROL_TIMESTEP = 0.025

@@ -1,0 +1,106 @@
+"""Agent steps per second of every DMC task, with and without pixels.
+
+Usage: ``python benchmarks/env_throughput.py [--steps 500] [--tasks cheetah-run ...]``
+
+Columns:
+    pixels      founder-gym env, 64x64 image rendered every agent step (fast render settings)
+    no pixels   founder-gym env with ``pixels=False``
+    bare        a plain dm_control loop (action repeat 2, one camera, same render settings)
+    ratio       pixels / bare: the overhead of the gymnasium env around dm_control
+    default GL  the bare loop with MuJoCo's default render settings (shadows, 4x MSAA)
+
+Targets on a 2-core CPU machine: >= 150 steps/s for cheetah and walker, >= 80 for
+quadruped and stickman, with pixels, one process.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections.abc import Callable
+from functools import partial
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+import founder_gym
+from founder_gym.envs.dmc_tasks import CAMERAS, make_dmc
+from founder_gym.envs.rendering import FastCamera, RenderSettings
+from founder_gym.tasks import DMC_DOMAINS, TASKS
+
+ACTION_REPEAT = 2
+IMAGE_SIZE = 64
+
+
+def env_rate(env_id: str, steps: int, pixels: bool) -> float:
+    """Agent steps/s of ``gymnasium.make(env_id)``, resets included."""
+    env = gym.make(env_id, pixels=pixels)
+    env.reset(seed=0)
+    env.action_space.seed(0)
+    start = time.perf_counter()
+    for _ in range(steps):
+        _, _, terminated, truncated, _ = env.step(env.action_space.sample())
+        if terminated or truncated:
+            env.reset()
+    rate = steps / (time.perf_counter() - start)
+    env.close()
+    return rate
+
+
+def bare_rate(domain: str, task: str, steps: int, settings: RenderSettings) -> float:
+    """Agent steps/s of a bare dm_control loop rendering one 64x64 frame per agent step."""
+    env = make_dmc(domain, task, random=0)
+    camera = FastCamera(env.physics, IMAGE_SIZE, IMAGE_SIZE, CAMERAS[domain], settings)
+    env.reset()
+    camera.render()  # first frame creates the GL context: not timed
+    rng = np.random.default_rng(0)
+    shape = env.action_spec().shape
+    start = time.perf_counter()
+    for _ in range(steps):
+        action = rng.uniform(-1, 1, shape)
+        for _ in range(ACTION_REPEAT):
+            if env.step(action).last():
+                env.reset()
+        camera.render()
+    rate = steps / (time.perf_counter() - start)
+    camera.close()
+    return rate
+
+
+def best_of(repeats: int, fn: Callable[..., float], *args: Any, **kwargs: Any) -> float:
+    """The highest rate of ``repeats`` runs (the least disturbed by other processes)."""
+    return max(fn(*args, **kwargs) for _ in range(repeats))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--steps", type=int, default=500, help="agent steps per measurement")
+    parser.add_argument("--tasks", nargs="*", help="task names (default: every DMC task)")
+    parser.add_argument("--repeats", type=int, default=3, help="best of this many runs")
+    parser.add_argument("--skip-default-gl", action="store_true", help="skip the slow column")
+    args = parser.parse_args()
+    names = args.tasks or [n for n, s in TASKS.items() if s.domain in DMC_DOMAINS]
+    header = f"{'task':<18}{'pixels':>9}{'no pixels':>11}{'bare':>9}{'ratio':>8}{'default GL':>12}"
+    print(header)
+    print("-" * len(header))
+    for name in names:
+        spec = founder_gym.get_task(name)
+        best = partial(best_of, args.repeats)
+        with_px = best(env_rate, spec.env_id, args.steps, pixels=True)
+        no_px = best(env_rate, spec.env_id, args.steps, pixels=False)
+        bare = best(bare_rate, spec.domain, spec.task, args.steps, RenderSettings.fast())
+        slow = (
+            float("nan")
+            if args.skip_default_gl
+            else bare_rate(
+                spec.domain, spec.task, max(args.steps // 5, 20), RenderSettings.mujoco_default()
+            )
+        )
+        print(
+            f"{name:<18}{with_px:>9.0f}{no_px:>11.0f}{bare:>9.0f}{with_px / bare:>8.2f}{slow:>12.0f}"
+        )
+
+
+if __name__ == "__main__":
+    main()

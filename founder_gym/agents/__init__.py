@@ -1,0 +1,1 @@
+"""Agents with stable-baselines3's ``learn``/``predict`` interface (FOUNDER and baselines)."""

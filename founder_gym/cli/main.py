@@ -1,0 +1,58 @@
+"""``founder-gym``: one command line for every stage of the pipeline.
+
+Subcommands:
+    tasks   print the task table (ids, prompts, normalisation scores)
+    demo    run the end-to-end demo job on the embedded defaults
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from rich.console import Console
+
+PIPED_WIDTH = 160
+
+
+def _cmd_tasks(args: argparse.Namespace, console: Console) -> int:
+    from founder_gym.reports import tasks_table
+
+    console.print(tasks_table())
+    return 0
+
+
+def _cmd_demo(args: argparse.Namespace, console: Console) -> int:
+    from founder_gym.demo import DemoConfig, run_demo
+
+    run_demo(DemoConfig(out_dir=Path(args.out), seed=args.seed), console)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``founder-gym``."""
+    parser = argparse.ArgumentParser(prog="founder-gym", description=__doc__.split("\n")[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("tasks", help="print the task table")
+    p.set_defaults(func=_cmd_tasks)
+
+    p = sub.add_parser("demo", help="run the end-to-end demo")
+    p.add_argument("--out", default="runs/demo", help="output directory (default: runs/demo)")
+    p.add_argument("--seed", type=int, default=0, help="rollout seed (default: 0)")
+    p.set_defaults(func=_cmd_demo)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``founder-gym`` console script."""
+    args = build_parser().parse_args(argv)
+    # Piped or captured output gets wide lines instead of rich's 80-column wrapping.
+    console = Console() if sys.stdout.isatty() else Console(width=PIPED_WIDTH)
+    return args.func(args, console)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,1 @@
+"""Evaluation: rollouts of policies in task envs, scores and media."""

@@ -1,0 +1,21 @@
+"""Shared fixtures: every test runs headless and offline."""
+
+import gymnasium as gym
+import pytest
+
+import founder_gym  # noqa: F401  (registers the ids; sets MUJOCO_GL=egl when unset)
+
+
+@pytest.fixture
+def make_env():
+    """``make_env(env_id, **kw)``: the unwrapped env, closed after the test."""
+    made = []
+
+    def _make(env_id: str, **kwargs):
+        env = gym.make(env_id, **kwargs)
+        made.append(env)
+        return env.unwrapped
+
+    yield _make
+    for env in made:
+        env.close()
