@@ -95,6 +95,7 @@ def test_vector_env_batches_prompts():
     envs.close()
 
 
+@pytest.mark.filterwarnings("ignore::UserWarning")
 def test_bad_constructor_arguments():
     with pytest.raises(ValueError, match="action_repeat"):
         gym.make("founder/cheetah-run-v0", action_repeat=0)
