@@ -1,7 +1,9 @@
-"""Agent steps per second of every DMC task, with and without pixels.
+"""Agent steps per second of the task families, with and without pixels.
 
-Usage: ``python benchmarks/env_throughput.py [--steps 500] [--tasks cheetah-run ...]``
+Usage: ``python benchmarks/env_throughput.py [--steps 500] [--tasks cheetah-run ...]
+[--families dmc kitchen crafter]``
 
+DMC table:
 Columns:
     pixels      founder-gym env, 64x64 image rendered every agent step (fast render settings)
     no pixels   founder-gym env with ``pixels=False``
@@ -9,8 +11,13 @@ Columns:
     ratio       pixels / bare: the overhead of the gymnasium env around dm_control
     default GL  the bare loop with MuJoCo's default render settings (shadows, 4x MSAA)
 
+Kitchen table: pixels (default proxy arm mesh), full arm mesh, no pixels, MuJoCo's default
+render settings. Crafter table: random-policy steps/s including resets (deaths and
+500-step truncations), and the time of one reset (world generation).
+
 Targets on a 2-core CPU machine: >= 150 steps/s for cheetah and walker, >= 80 for
-quadruped and stickman, with pixels, one process.
+quadruped and stickman, >= 30 for kitchen, all with pixels, one process; >= 500 for Crafter
+including resets.
 """
 
 from __future__ import annotations
@@ -33,9 +40,9 @@ ACTION_REPEAT = 2
 IMAGE_SIZE = 64
 
 
-def env_rate(env_id: str, steps: int, pixels: bool) -> float:
+def env_rate(env_id: str, steps: int, pixels: bool, **kwargs: Any) -> float:
     """Agent steps/s of ``gymnasium.make(env_id)``, resets included."""
-    env = gym.make(env_id, pixels=pixels)
+    env = gym.make(env_id, pixels=pixels, **kwargs)
     env.reset(seed=0)
     env.action_space.seed(0)
     start = time.perf_counter()
@@ -73,14 +80,85 @@ def best_of(repeats: int, fn: Callable[..., float], *args: Any, **kwargs: Any) -
     return max(fn(*args, **kwargs) for _ in range(repeats))
 
 
+def crafter_rates(env_id: str, steps: int) -> tuple[float, float]:
+    """Random-policy steps/s including resets, and seconds per reset."""
+    env = gym.make(env_id)
+    env.reset(seed=0)  # the first reset compiles numba code: not timed
+    env.action_space.seed(0)
+    start = time.perf_counter()
+    for _ in range(steps):
+        _, _, terminated, truncated, _ = env.step(env.action_space.sample())
+        if terminated or truncated:
+            env.reset()
+    rate = steps / (time.perf_counter() - start)
+    start = time.perf_counter()
+    for _ in range(5):
+        env.reset()
+    reset_s = (time.perf_counter() - start) / 5
+    env.close()
+    return rate, reset_s
+
+
+def kitchen_table(names: list[str], steps: int, repeats: int, skip_default_gl: bool) -> None:
+    """Print the kitchen table."""
+    header = f"{'task':<20}{'pixels':>9}{'full mesh':>11}{'no pixels':>11}{'default GL':>12}"
+    print(header)
+    print("-" * len(header))
+    best = partial(best_of, repeats)
+    for name in names:
+        env_id = founder_gym.get_task(name).env_id
+        fast = best(env_rate, env_id, steps, pixels=True)
+        full = best(env_rate, env_id, steps, pixels=True, robot_mesh="full")
+        blind = best(env_rate, env_id, steps, pixels=False)
+        slow = (
+            float("nan")
+            if skip_default_gl
+            else env_rate(
+                env_id, max(steps // 10, 5), True, render_settings=RenderSettings.mujoco_default()
+            )
+        )
+        print(f"{name:<20}{fast:>9.1f}{full:>11.1f}{blind:>11.1f}{slow:>12.1f}")
+
+
+def crafter_table(names: list[str], steps: int) -> None:
+    """Print the Crafter table."""
+    header = f"{'task':<26}{'steps/s incl. resets':>22}{'reset ms':>10}"
+    print(header)
+    print("-" * len(header))
+    for name in names:
+        rate, reset_s = crafter_rates(founder_gym.get_task(name).env_id, steps)
+        print(f"{name:<26}{rate:>22.0f}{reset_s * 1000:>10.0f}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--steps", type=int, default=500, help="agent steps per measurement")
-    parser.add_argument("--tasks", nargs="*", help="task names (default: every DMC task)")
+    parser.add_argument("--tasks", nargs="*", help="task names (default: all of each family)")
+    parser.add_argument(
+        "--families", nargs="*", default=["dmc", "kitchen", "crafter"], help="families to run"
+    )
     parser.add_argument("--repeats", type=int, default=3, help="best of this many runs")
-    parser.add_argument("--skip-default-gl", action="store_true", help="skip the slow column")
+    parser.add_argument("--skip-default-gl", action="store_true", help="skip the slow columns")
     args = parser.parse_args()
-    names = args.tasks or [n for n, s in TASKS.items() if s.domain in DMC_DOMAINS]
+
+    def pick(domains: tuple[str, ...]) -> list[str]:
+        every = [n for n, s in TASKS.items() if s.domain in domains]
+        return [n for n in every if not args.tasks or n in args.tasks]
+
+    if "dmc" in args.families:
+        dmc_table(pick(DMC_DOMAINS), args)
+    if "kitchen" in args.families:
+        print()
+        kitchen_table(
+            pick(("kitchen",)), max(args.steps // 5, 20), args.repeats, args.skip_default_gl
+        )
+    if "crafter" in args.families:
+        print()
+        crafter_table(pick(("crafter",)), max(args.steps * 4, 1000))
+
+
+def dmc_table(names: list[str], args: argparse.Namespace) -> None:
+    """Print the DMC table."""
     header = f"{'task':<18}{'pixels':>9}{'no pixels':>11}{'bare':>9}{'ratio':>8}{'default GL':>12}"
     print(header)
     print("-" * len(header))

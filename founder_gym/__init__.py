@@ -1,8 +1,15 @@
 """founder-gym: the FOUNDER method (ICML 2025) as gymnasium task envs and agents.
 
 ``import founder_gym`` registers every ``founder/...`` gymnasium id. It loads no simulator,
-renderer or torch; those are imported when an env or agent is made.
+renderer or torch; those are imported when an env or agent is made. It chooses headless
+OpenGL for MuJoCo (``MUJOCO_GL=egl``) unless the variable is already set, so import it
+before ``mujoco``.
 """
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
 
 from founder_gym.registry import register_all, registered_ids
 from founder_gym.tasks import TASKS, TaskSpec, get_task, normalized_score, tasks_of_domain

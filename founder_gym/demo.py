@@ -30,7 +30,7 @@ class DemoConfig:
         seed: seed of every rollout.
         gif_frames: leading frames of each rollout shown in the GIF grid.
         gif_columns: tasks per row of the grid.
-        env_ids: the tasks to roll out (default: every registered id).
+        env_ids: the tasks to roll out (default: every id whose simulator is installed).
     """
 
     out_dir: Path = Path("runs/demo")
@@ -64,7 +64,7 @@ def run_demo(config: DemoConfig | None = None, console: Console | None = None) -
     config = config or DemoConfig()
     console = console or Console()
     console.print(tasks_table())
-    ids = list(config.env_ids or registered_ids())
+    ids = list(config.env_ids or registered_ids(runnable=True))
     results: list[RolloutResult] = []
     with Progress(console=console) as progress:
         bar = progress.add_task("random rollouts", total=len(ids))

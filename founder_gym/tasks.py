@@ -1,6 +1,7 @@
 """Task metadata: one table of every task, its default prompt and its normalisation scores.
 
-The DMC rows are the FOUNDER paper's prompt table (prompt, expert and random score). The
+The DMC and kitchen rows are the FOUNDER paper's prompt table (prompt, expert and random
+score), as are the MineDojo prompts. The
 ``reach`` rows belong to the toy task family of this package; their scores were measured
 with ``benchmarks/reach_scores.py`` (a scripted straight-line expert and a uniform random
 policy, 1000 episodes each) and are checked by the tests.
@@ -27,7 +28,9 @@ class TaskSpec:
         expert_score: episode return of a specialised expert (normalisation upper end).
         random_score: episode return of a random policy (normalisation lower end).
         episode_steps: agent steps per episode (after action repeat).
-        metric: what the normalised score is computed from (``"return"``).
+        metric: what the normalised score is computed from: ``"return"`` (the episode's
+            ground-truth return) or ``"success"`` (1 if the task was achieved at any step of
+            the episode, else 0; the success rate over episodes).
     """
 
     name: str
@@ -51,6 +54,9 @@ class TaskSpec:
 
 _DMC_STEPS = 500  # 1000 simulator control steps with action repeat 2
 _REACH_STEPS = 100
+_KITCHEN_STEPS = 140  # 280 kitchen steps with action repeat 2
+_CRAFTER_STEPS = 500
+_MINEDOJO_STEPS = 500
 
 # (name, prompt, expert, random): the paper's prompt table.
 _DMC_ROWS: tuple[tuple[str, str, float, float], ...] = (
@@ -80,18 +86,54 @@ _REACH_ROWS: tuple[tuple[str, str, float, float], ...] = (
 )
 
 
+# Success-rate tasks: expert 1, random 0, so the normalised score is the success rate.
+# Kitchen prompts are the paper's; Crafter prompts map onto Crafter achievements
+# (see founder_gym.envs.crafter); MineDojo prompts are the paper's (MineDojo's own).
+_KITCHEN_ROWS: tuple[tuple[str, str], ...] = (
+    ("kitchen-light", "activate the light"),
+    ("kitchen-slide", "slide cabinet above the knobs"),
+    ("kitchen-microwave", "opening the microwave fully open"),
+    ("kitchen-burner", "the burner becomes red"),
+    ("kitchen-kettle", "pushing up the kettle"),
+)
+_CRAFTER_ROWS: tuple[tuple[str, str], ...] = (
+    ("crafter-hunt-cow", "hunt a cow"),
+    ("crafter-chop-trees", "chop trees to obtain log"),
+    ("crafter-drink-water", "drink water"),
+    ("crafter-collect-sapling", "collect a sapling"),
+    ("crafter-place-table", "place a crafting table"),
+    ("crafter-defeat-zombie", "defeat a zombie"),
+)
+_MINEDOJO_ROWS: tuple[tuple[str, str], ...] = (
+    ("minedojo-hunt-cow", "hunt a cow"),
+    ("minedojo-shear-sheep", "shear a sheep"),
+    ("minedojo-chop-trees", "chop trees to obtain log"),
+    ("minedojo-milk-cow", "obtain milk from a cow"),
+    ("minedojo-hunt-sheep", "hunt a sheep"),
+)
+
+
 def _build_table() -> dict[str, TaskSpec]:
     table: dict[str, TaskSpec] = {}
     for rows, steps in ((_DMC_ROWS, _DMC_STEPS), (_REACH_ROWS, _REACH_STEPS)):
         for name, prompt, expert, random in rows:
             domain = name.split("-", 1)[0]
             table[name] = TaskSpec(name, domain, prompt, float(expert), float(random), steps)
+    for rows, steps in (
+        (_KITCHEN_ROWS, _KITCHEN_STEPS),
+        (_CRAFTER_ROWS, _CRAFTER_STEPS),
+        (_MINEDOJO_ROWS, _MINEDOJO_STEPS),
+    ):
+        for name, prompt in rows:
+            domain = name.split("-", 1)[0]
+            table[name] = TaskSpec(name, domain, prompt, 1.0, 0.0, steps, metric="success")
     return table
 
 
 TASKS: dict[str, TaskSpec] = _build_table()
 
 DMC_DOMAINS: tuple[str, ...] = ("cheetah", "walker", "stickman", "quadruped")
+OPTIONAL_DOMAINS: dict[str, str] = {"minedojo": "minedojo"}  # domain -> package it needs
 
 
 def _strip_id(task_or_id: str) -> str:
@@ -136,12 +178,19 @@ def tasks_of_domain(domain: str) -> list[TaskSpec]:
     return found
 
 
+def episode_score(task_id: str, episode_return: float, success: bool) -> float:
+    """The value a task normalises: its return, or its success for success-rate tasks."""
+    return float(success) if get_task(task_id).metric == "success" else float(episode_return)
+
+
 def normalized_score(task_id: str, episode_return: float) -> float:
-    """Normalise an episode return with the task's random and expert scores.
+    """Normalise an episode score with the task's random and expert scores.
 
     Args:
         task_id: task name (``"cheetah-run"``) or gymnasium id (``"founder/cheetah-run-v0"``).
-        episode_return: undiscounted ground-truth return of one episode.
+        episode_return: undiscounted ground-truth return of one episode; for tasks whose
+            ``metric`` is ``"success"``, the episode's success (0 or 1), see
+            :func:`episode_score`.
 
     Returns:
         ``(episode_return - random) / (expert - random)``: 0 is random, 1 is expert.

@@ -9,8 +9,7 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 import founder_gym
 from founder_gym.envs.wrappers import SB3ObservationWrapper
 
-ALL_IDS = founder_gym.registered_ids()
-DMC_IDS = [i for i in ALL_IDS if "reach" not in i]
+ALL_IDS = founder_gym.registered_ids(runnable=True)
 
 
 @pytest.mark.filterwarnings("ignore::UserWarning")
@@ -25,7 +24,15 @@ def test_gymnasium_check_env(env_id, make_env):
 
 
 @pytest.mark.filterwarnings("ignore::UserWarning")
-@pytest.mark.parametrize("env_id", ["founder/cheetah-run-v0", "founder/reach-top-left-v0"])
+@pytest.mark.parametrize(
+    "env_id",
+    [
+        "founder/cheetah-run-v0",
+        "founder/reach-top-left-v0",
+        "founder/kitchen-light-v0",
+        "founder/crafter-hunt-cow-v0",
+    ],
+)
 @pytest.mark.parametrize("keys", [("image",), ("image", "state")])
 def test_sb3_wrapper_passes_sb3_checker(env_id, keys):
     env = SB3ObservationWrapper(gym.make(env_id), keys)

@@ -26,7 +26,9 @@ def test_import_is_fast_and_lazy():
 
 def test_every_task_is_registered():
     ids = founder_gym.registered_ids()
-    assert len(ids) == len(founder_gym.TASKS) == 19
+    assert (
+        len(ids) == len(founder_gym.TASKS) == 14 + 5 + 5 + 6 + 5
+    )  # dmc, reach, kitchen, crafter, minedojo
     for env_id in ids:
         assert env_id in gym.registry
     assert "founder/stickman-flip-v0" in ids

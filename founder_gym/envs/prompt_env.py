@@ -107,14 +107,37 @@ class PromptEnv(gym.Env):
         return self._observation(), {"prompt": goal.text, "video_prompt": goal.is_video}
 
     def step(self, action: Any) -> tuple[dict[str, Any], float, bool, bool, dict[str, Any]]:
-        """One agent step with the task's ground-truth reward."""
-        action = np.asarray(action, dtype=np.float32)
-        if action.shape != self.action_space.shape:
-            raise ValueError(
-                f"action must have shape {self.action_space.shape}, got {action.shape}"
-            )
-        reward, terminated, truncated, info = self._step_world(action)
+        """One agent step with the task's ground-truth reward.
+
+        Raises:
+            ValueError: the action does not fit the action space (shape, or integer range).
+        """
+        reward, terminated, truncated, info = self._step_world(self._check_action(action))
         return self._observation(), float(reward), terminated, truncated, info
+
+    def _check_action(self, action: Any) -> Any:
+        """Convert an action to the space's type; raise where it does not fit."""
+        space = self.action_space
+        if isinstance(space, spaces.Box):
+            action = np.asarray(action, dtype=np.float32)
+            if action.shape != space.shape:
+                raise ValueError(f"action must have shape {space.shape}, got {action.shape}")
+            return action
+        if isinstance(space, spaces.Discrete):
+            value = np.asarray(action)
+            if value.shape != () or not np.issubdtype(value.dtype, np.integer):
+                raise ValueError(f"action must be one integer in [0, {space.n}), got {action!r}")
+            if not space.contains(value.astype(space.dtype)):
+                raise ValueError(f"action must be in [0, {space.n}), got {int(value)}")
+            return int(value)
+        if isinstance(space, spaces.MultiDiscrete):
+            value = np.asarray(action)
+            if value.shape != space.shape or not np.issubdtype(value.dtype, np.integer):
+                raise ValueError(f"action must be integers of shape {space.shape}, got {action!r}")
+            if not space.contains(value.astype(space.dtype)):
+                raise ValueError(f"action {value.tolist()} is outside {space.nvec.tolist()}")
+            return value.astype(np.int64)
+        raise TypeError(f"unsupported action space {space}")
 
     def render(self) -> np.ndarray | None:
         """The latest agent view (``render_mode="rgb_array"``), else None."""

@@ -1,4 +1,4 @@
-"""Fast headless MuJoCo rendering for 64x64 agent views.
+"""Fast headless MuJoCo rendering for 64x64 agent views (dm_control and plain MuJoCo).
 
 Software OpenGL (Mesa) spends most of a frame on shadow maps, reflections and
 multisampling. :class:`RenderSettings` turns them down; :class:`FastCamera` creates one
@@ -10,6 +10,7 @@ The OpenGL backend is chosen by ``founder_gym.envs`` (``MUJOCO_GL=egl`` unless s
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -43,10 +44,83 @@ class RenderSettings:
         return cls(shadow_size=4096, offscreen_samples=4, shadows=True, reflections=True)
 
 
-def apply_model_settings(physics: Physics, settings: RenderSettings) -> None:
-    """Set the model's render quality; must run before the first render of ``physics``."""
-    physics.model.vis.quality.shadowsize = settings.shadow_size
-    physics.model.vis.quality.offsamples = settings.offscreen_samples
+def apply_model_settings(model: Any, settings: RenderSettings) -> None:
+    """Set a model's render quality (``mujoco.MjModel`` or dm_control's wrapper).
+
+    Must run before the first render context of the model is made.
+    """
+    model.vis.quality.shadowsize = settings.shadow_size
+    model.vis.quality.offsamples = settings.offscreen_samples
+
+
+def apply_scene_flags(scene: mujoco.MjvScene, settings: RenderSettings) -> None:
+    """Switch a scene's shadows and reflections as ``settings`` say."""
+    scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = int(settings.shadows)
+    scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = int(settings.reflections)
+
+
+@dataclass(frozen=True)
+class CameraView:
+    """A free camera looking at a point: MuJoCo's ``mjvCamera`` orbit parameters.
+
+    Attributes:
+        distance: from the look-at point, in metres.
+        lookat: the point looked at, ``(x, y, z)``.
+        azimuth: degrees around the vertical axis.
+        elevation: degrees above (positive) or below (negative) the horizon.
+    """
+
+    distance: float
+    lookat: tuple[float, float, float]
+    azimuth: float
+    elevation: float
+
+    def to_mjv(self) -> mujoco.MjvCamera:
+        """The equivalent ``mujoco.MjvCamera``."""
+        camera = mujoco.MjvCamera()
+        camera.type = mujoco.mjtCamera.mjCAMERA_FREE
+        camera.distance = self.distance
+        camera.lookat[:] = self.lookat
+        camera.azimuth = self.azimuth
+        camera.elevation = self.elevation
+        return camera
+
+
+class FreeCameraRenderer:
+    """Render a plain ``mujoco.MjModel`` from a :class:`CameraView` (one reusable renderer).
+
+    Args:
+        model: the model; :func:`apply_model_settings` is applied to it.
+        height, width: frame size in pixels.
+        view: where the camera is.
+        settings: render quality.
+        scene_option: which geom groups are drawn (default: MuJoCo's, groups 0-2).
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        height: int,
+        width: int,
+        view: CameraView,
+        settings: RenderSettings | None = None,
+        scene_option: mujoco.MjvOption | None = None,
+    ) -> None:
+        settings = settings or RenderSettings.fast()
+        apply_model_settings(model, settings)
+        self._renderer = mujoco.Renderer(model, height=height, width=width)
+        apply_scene_flags(self._renderer.scene, settings)
+        self._camera = view.to_mjv()
+        self._option = scene_option or mujoco.MjvOption()
+
+    def render(self, data: mujoco.MjData) -> np.ndarray:
+        """Render ``data``, a new uint8 ``(H, W, 3)`` array."""
+        self._renderer.update_scene(data, camera=self._camera, scene_option=self._option)
+        return self._renderer.render().copy()
+
+    def close(self) -> None:
+        """Free the GL context."""
+        self._renderer.close()
 
 
 class FastCamera:
@@ -68,11 +142,9 @@ class FastCamera:
         settings: RenderSettings | None = None,
     ) -> None:
         settings = settings or RenderSettings.fast()
-        apply_model_settings(physics, settings)
+        apply_model_settings(physics.model, settings)
         self._camera = Camera(physics, height=height, width=width, camera_id=camera_id)
-        flags = self._camera.scene.flags
-        flags[mujoco.mjtRndFlag.mjRND_SHADOW] = int(settings.shadows)
-        flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = int(settings.reflections)
+        apply_scene_flags(self._camera.scene, settings)
 
     def render(self) -> np.ndarray:
         """Render the current physics state, a new uint8 ``(H, W, 3)`` array."""
