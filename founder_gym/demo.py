@@ -43,11 +43,17 @@ class DemoConfig:
 def results_table(results: list[RolloutResult]) -> Table:
     """A rich table of random-policy returns."""
     table = Table(title="Random policy, one episode per task")
-    for name in ("task", "steps", "return", "normalized"):
+    for name in ("task", "steps", "return", "success", "normalized"):
         table.add_column(name, justify="left" if name == "task" else "right")
     for r in results:
-        table.add_row(r.env_id, str(r.steps), f"{r.episode_return:.1f}", f"{r.normalized:.3f}")
+        table.add_row(
+            r.env_id, str(r.steps), f"{r.episode_return:.1f}", _success(r), f"{r.normalized:.3f}"
+        )
     return table
+
+
+def _success(result: RolloutResult) -> str:
+    return "-" if result.success is None else str(int(result.success))
 
 
 def results_markdown(results: list[RolloutResult]) -> str:
@@ -80,7 +86,12 @@ def run_demo(config: DemoConfig | None = None, console: Console | None = None) -
     (out / "random_returns.json").write_text(
         json.dumps(
             [
-                {"env_id": r.env_id, "return": r.episode_return, "normalized": r.normalized}
+                {
+                    "env_id": r.env_id,
+                    "return": r.episode_return,
+                    "success": r.success,
+                    "normalized": r.normalized,
+                }
                 for r in results
             ],
             indent=2,

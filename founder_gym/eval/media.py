@@ -5,7 +5,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
-import imageio.v2 as imageio
 import numpy as np
 from PIL import Image, ImageDraw
 
@@ -55,8 +54,15 @@ def video_grid(videos: Sequence[np.ndarray], columns: int, scale: int = 2) -> np
 
 
 def write_gif(path: str | Path, video: np.ndarray, fps: int = 10) -> Path:
-    """Write uint8 ``(T, H, W, 3)`` frames as a looping GIF; return the path."""
+    """Write uint8 ``(T, H, W, 3)`` frames as a looping GIF; return the path.
+
+    Each frame gets its own adaptive 256-colour palette, so scenes with few colours (a
+    kitchen beside a green Crafter world) keep their tones.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    imageio.mimsave(path, list(video), duration=1000 / fps, loop=0)
+    frames = [
+        Image.fromarray(f).quantize(colors=256, method=Image.Quantize.MEDIANCUT) for f in video
+    ]
+    frames[0].save(path, save_all=True, append_images=frames[1:], duration=int(1000 / fps), loop=0)
     return path

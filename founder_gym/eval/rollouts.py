@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 import gymnasium as gym
 import numpy as np
 
-from founder_gym.tasks import get_task, normalized_score
+from founder_gym.tasks import episode_score, get_task, normalized_score
 
 
 @dataclass
@@ -17,13 +17,16 @@ class RolloutResult:
     Attributes:
         env_id: the gymnasium id.
         episode_return: sum of ground-truth rewards.
-        normalized: :func:`founder_gym.normalized_score` of the return.
+        success: whether ``info["success"]`` was true at any step (None for tasks without it).
+        normalized: :func:`founder_gym.normalized_score` of the episode's score (its return,
+            or its success for success-rate tasks).
         steps: agent steps taken.
         frames: uint8 ``(N, S, S, 3)``, the first ``N`` images of the episode.
     """
 
     env_id: str
     episode_return: float
+    success: bool | None
     normalized: float
     steps: int
     frames: np.ndarray = field(repr=False)
@@ -43,14 +46,19 @@ def random_rollout(env_id: str, seed: int = 0, keep_frames: int = 32) -> Rollout
         obs, _ = env.reset(seed=seed)
         env.action_space.seed(seed)
         frames = [obs["image"]]
-        total, steps, done = 0.0, 0, False
+        total, steps, done, success = 0.0, 0, False, None
         while not done:
-            obs, reward, terminated, truncated, _ = env.step(env.action_space.sample())
+            obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
             total += reward
+            if "success" in info:
+                success = bool(success) or bool(info["success"])
             steps += 1
             done = terminated or truncated
             if len(frames) < keep_frames:
                 frames.append(obs["image"])
     finally:
         env.close()
-    return RolloutResult(env_id, total, normalized_score(env_id, total), steps, np.stack(frames))
+    score = episode_score(env_id, total, bool(success))
+    return RolloutResult(
+        env_id, total, success, normalized_score(env_id, score), steps, np.stack(frames)
+    )
