@@ -2,8 +2,12 @@
 
 import gymnasium as gym
 import pytest
+import torch
 
 import founder_gym  # noqa: F401  (registers the ids; sets MUJOCO_GL=egl when unset)
+
+# pytest-xdist runs one test process per core: one torch thread each avoids oversubscription.
+torch.set_num_threads(1)
 
 
 @pytest.fixture

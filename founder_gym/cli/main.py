@@ -1,8 +1,10 @@
 """``founder-gym``: one command line for every stage of the pipeline.
 
 Subcommands:
-    tasks   print the task table (ids, prompts, normalisation scores)
-    demo    run the end-to-end demo job on the embedded defaults
+    tasks     print the task table (ids, prompts, normalisation scores)
+    demo      run the end-to-end demo job on the embedded defaults
+    collect   collect a reward-free offline dataset (random, explore, expert, recipes)
+    dataset   info, view or import-genrl a dataset
 """
 
 from __future__ import annotations
@@ -13,6 +15,8 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from rich.console import Console
+
+from founder_gym.cli import data_commands
 
 PIPED_WIDTH = 160
 
@@ -43,6 +47,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="runs/demo", help="output directory (default: runs/demo)")
     p.add_argument("--seed", type=int, default=0, help="rollout seed (default: 0)")
     p.set_defaults(func=_cmd_demo)
+
+    data_commands.add_commands(sub)
     return parser
 
 
@@ -51,7 +57,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     # Piped or captured output gets wide lines instead of rich's 80-column wrapping.
     console = Console() if sys.stdout.isatty() else Console(width=PIPED_WIDTH)
-    return args.func(args, console)
+    from founder_gym.data.storage import DatasetError
+
+    try:
+        return args.func(args, console)
+    except (DatasetError, ValueError, KeyError, FileNotFoundError) as error:
+        console.print(f"[red]error:[/red] {error}")
+        return 2
 
 
 if __name__ == "__main__":

@@ -65,6 +65,8 @@ class CrafterEnv(PromptEnv):
         episode_steps: steps before truncation.
         prompt: default text prompt (default: the task table's).
         render_mode: ``"rgb_array"`` or None.
+        all_tasks: also report every Crafter task's success in ``info["task_success"]``
+            and ``info["task_rewards"]`` (data collection; privileged).
     """
 
     def __init__(
@@ -74,6 +76,7 @@ class CrafterEnv(PromptEnv):
         episode_steps: int = EPISODE_STEPS,
         prompt: str | None = None,
         render_mode: str | None = None,
+        all_tasks: bool = False,
     ) -> None:
         if task not in TASK_ACHIEVEMENTS:
             raise ValueError(f"unknown crafter task {task!r}; known: {sorted(TASK_ACHIEVEMENTS)}")
@@ -109,6 +112,8 @@ class CrafterEnv(PromptEnv):
         self._image_now: np.ndarray | None = None
         self._count = 0
         self._t = 0
+        self.all_tasks = all_tasks
+        self._counts: dict[str, int] = {}
 
     @property
     def game(self) -> crafter.Env:
@@ -122,6 +127,7 @@ class CrafterEnv(PromptEnv):
         self._game._episode = 0
         self._image_now = self._game.reset()
         self._count = self._game._player.achievements[self.achievement]
+        self._counts = dict(self._game._player.achievements)
         self._t = 0
 
     def _step_world(self, action: int) -> tuple[float, bool, bool, dict[str, Any]]:
@@ -138,6 +144,14 @@ class CrafterEnv(PromptEnv):
             "achievements": game_info["achievements"],
             "inventory": game_info["inventory"],
         }
+        if self.all_tasks:
+            achieved = game_info["achievements"]
+            outcomes = {
+                f"crafter-{t}": achieved[a] > self._counts[a] for t, a in TASK_ACHIEVEMENTS.items()
+            }
+            self._counts = dict(achieved)
+            info["task_success"] = outcomes
+            info["task_rewards"] = {t: float(v) for t, v in outcomes.items()}
         return float(success), dead, (not dead) and self._t >= self.episode_steps, info
 
     def _image(self) -> np.ndarray:

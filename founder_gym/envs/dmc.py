@@ -16,6 +16,7 @@ from gymnasium import spaces
 from founder_gym.envs.dmc_tasks import CAMERAS, make_dmc
 from founder_gym.envs.prompt_env import PromptEnv
 from founder_gym.envs.rendering import FastCamera, RenderSettings
+from founder_gym.tasks import tasks_of_domain
 
 DEFAULT_ACTION_REPEAT = 2
 
@@ -39,6 +40,8 @@ class DMCEnv(PromptEnv):
         render_mode: ``"rgb_array"`` or None.
         pixels: render ``image``; with False it stays all zeros and no renderer is created
             (for state-only work such as training privileged experts).
+        all_tasks: also report every task of the domain's ground-truth reward for the step
+            in ``info["task_rewards"]`` (data collection; privileged).
     """
 
     def __init__(
@@ -52,6 +55,7 @@ class DMCEnv(PromptEnv):
         prompt: str | None = None,
         render_mode: str | None = None,
         pixels: bool = True,
+        all_tasks: bool = False,
     ) -> None:
         if not isinstance(action_repeat, int) or action_repeat < 1:
             raise ValueError(f"action_repeat must be a positive int, got {action_repeat!r}")
@@ -75,6 +79,17 @@ class DMCEnv(PromptEnv):
             else None
         )
         self._dmc_obs: dict[str, Any] | None = None
+        # Task objects of the domain's other tasks: their get_reward reads any physics of
+        # the domain's model, so they score this env's state.
+        self._other_tasks = (
+            {
+                spec.name: make_dmc(domain, spec.task).task
+                for spec in tasks_of_domain(domain)
+                if spec.task != task
+            }
+            if all_tasks
+            else {}
+        )
 
     def _reset_world(self) -> None:
         # dm_control draws the initial state from the task's RandomState: derive it from
@@ -88,14 +103,20 @@ class DMCEnv(PromptEnv):
         action = np.clip(action, -1.0, 1.0)
         reward = 0.0
         truncated = False
+        others = dict.fromkeys(self._other_tasks, 0.0)
         for _ in range(self.action_repeat):
             time_step = self._dmc.step(action)
             reward += time_step.reward or 0.0
+            for name, task in self._other_tasks.items():
+                others[name] += float(task.get_reward(self.physics))
             if time_step.last():
                 truncated = True
                 break
         self._dmc_obs = time_step.observation
-        return reward, False, truncated, {}
+        info: dict[str, Any] = {}
+        if self._other_tasks:
+            info["task_rewards"] = {self.task_spec.name: reward, **others}
+        return reward, False, truncated, info
 
     def _image(self) -> np.ndarray:
         if self._camera is None:

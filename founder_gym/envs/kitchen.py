@@ -110,6 +110,8 @@ class KitchenEnv(PromptEnv):
         prompt: default text prompt (default: the paper's).
         render_mode: ``"rgb_array"`` or None.
         pixels: with False, ``image`` stays all zeros and nothing is rendered.
+        all_tasks: also report every kitchen task's success in ``info["task_success"]``
+            and ``info["task_rewards"]`` (data collection; privileged).
     """
 
     def __init__(
@@ -123,6 +125,7 @@ class KitchenEnv(PromptEnv):
         prompt: str | None = None,
         render_mode: str | None = None,
         pixels: bool = True,
+        all_tasks: bool = False,
     ) -> None:
         if task not in TASK_ELEMENTS:
             raise ValueError(f"unknown kitchen task {task!r}; known: {sorted(TASK_ELEMENTS)}")
@@ -159,15 +162,18 @@ class KitchenEnv(PromptEnv):
         )
         self._kitchen_obs: np.ndarray | None = None
         self._kitchen_steps = 0
+        self.all_tasks = all_tasks
 
-    def goal_distance(self) -> float:
-        """Distance of the task object's joint positions to their goal."""
-        current = self.data.qpos[OBS_ELEMENT_INDICES[self.element]]
-        return float(np.linalg.norm(current - OBS_ELEMENT_GOALS[self.element]))
+    def goal_distance(self, element: str | None = None) -> float:
+        """Distance of an object's joint positions to their goal (default: this task's)."""
+        element = element or self.element
+        current = self.data.qpos[OBS_ELEMENT_INDICES[element]]
+        return float(np.linalg.norm(current - OBS_ELEMENT_GOALS[element]))
 
-    def task_success(self) -> bool:
-        """Whether the task's object is within its threshold of its goal now."""
-        return self.goal_distance() < self.threshold
+    def task_success(self, element: str | None = None) -> bool:
+        """Whether an object (default: this task's) is within its threshold of its goal."""
+        element = element or self.element
+        return self.goal_distance(element) < SUCCESS_THRESHOLDS[element]
 
     def _reset_world(self) -> None:
         obs, _ = self._kitchen.reset(seed=int(self.np_random.integers(2**31)))
@@ -186,7 +192,12 @@ class KitchenEnv(PromptEnv):
         self._kitchen_obs = obs["observation"]
         success = self.task_success()
         truncated = self._kitchen_steps >= EPISODE_KITCHEN_STEPS
-        return float(success), False, truncated, {"success": success}
+        info: dict[str, Any] = {"success": success}
+        if self.all_tasks:
+            outcomes = {f"kitchen-{t}": self.task_success(e) for t, e in TASK_ELEMENTS.items()}
+            info["task_success"] = outcomes
+            info["task_rewards"] = {t: float(v) for t, v in outcomes.items()}
+        return float(success), False, truncated, info
 
     def _image(self) -> np.ndarray:
         if self._renderer is None:

@@ -43,6 +43,8 @@ class ReachEnv(PromptEnv):
         image_size: side of the square ``image`` observation.
         prompt: default text prompt (default: the task table's).
         render_mode: ``"rgb_array"`` or None.
+        all_tasks: also report every reach task's reward in ``info["task_rewards"]``
+            (data collection; privileged).
     """
 
     def __init__(
@@ -51,6 +53,7 @@ class ReachEnv(PromptEnv):
         image_size: int = 64,
         prompt: str | None = None,
         render_mode: str | None = None,
+        all_tasks: bool = False,
     ) -> None:
         if target not in TARGETS:
             raise ValueError(f"unknown reach target {target!r}; known: {sorted(TARGETS)}")
@@ -65,6 +68,7 @@ class ReachEnv(PromptEnv):
         self.target = np.asarray(TARGETS[target], np.float64)
         self.position = np.zeros(2)
         self._t = 0
+        self.all_tasks = all_tasks
         self._canvas = self._draw_arena(image_size)
         # Pixel-centre coordinates in arena units, for drawing the point.
         centres = (np.arange(image_size) + 0.5) / image_size * 2 - 1
@@ -86,7 +90,13 @@ class ReachEnv(PromptEnv):
         self.position = np.clip(self.position + SPEED * np.clip(action, -1.0, 1.0), -1.0, 1.0)
         self._t += 1
         distance = float(np.linalg.norm(self.position - self.target))
-        return -distance, False, self._t >= EPISODE_STEPS, {"distance": distance}
+        info: dict[str, Any] = {"distance": distance}
+        if self.all_tasks:
+            info["task_rewards"] = {
+                f"reach-{name}": -float(np.linalg.norm(self.position - np.asarray(xy)))
+                for name, xy in TARGETS.items()
+            }
+        return -distance, False, self._t >= EPISODE_STEPS, info
 
     def _image(self) -> np.ndarray:
         image = self._canvas.copy()

@@ -1,0 +1,96 @@
+"""CLI commands of the dataset stage: ``collect`` and ``dataset info|view|import-genrl``."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from rich.console import Console
+
+
+def add_commands(sub: argparse._SubParsersAction) -> None:
+    """Register the dataset commands on the ``founder-gym`` parser."""
+    p = sub.add_parser("collect", help="collect a reward-free offline dataset")
+    p.add_argument("domain", help="cheetah, walker, quadruped, stickman, kitchen, crafter, reach")
+    p.add_argument("--policy", choices=("random", "explore", "expert"), default="random")
+    p.add_argument("--task", help="task the policy runs on (default: the domain's first)")
+    p.add_argument("--steps", type=int, help="transitions the dataset holds when done")
+    p.add_argument(
+        "--recipe",
+        help="a named mixture, e.g. cpu-small-cheetah (overrides --policy/--task/--steps)",
+    )
+    p.add_argument("--out", required=True, help="dataset directory (created, or resumed)")
+    p.add_argument("--workers", type=int, default=1, help="collector processes")
+    p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(func=_collect)
+
+    p = sub.add_parser("dataset", help="inspect or import datasets")
+    dsub = p.add_subparsers(dest="dataset_command", required=True)
+    q = dsub.add_parser("info", help="episodes, steps, sources, action statistics, disk size")
+    q.add_argument("dir")
+    q.set_defaults(func=_info)
+    q = dsub.add_parser("view", help="a GIF grid of random episodes")
+    q.add_argument("dir")
+    q.add_argument("--out", help="GIF path (default: DIR/view.gif)")
+    q.add_argument("--episodes", type=int, default=8)
+    q.add_argument("--seed", type=int, default=0)
+    q.set_defaults(func=_view)
+    q = dsub.add_parser("import-genrl", help="convert a GenRL dataset directory")
+    q.add_argument("source", help="directory of {idx}-{ts}-{uuid}-{len}.npz episodes")
+    q.add_argument(
+        "--task", required=True, help="the data's task, e.g. walker-run (sets the domain)"
+    )
+    q.add_argument("--out", required=True)
+    q.set_defaults(func=_import_genrl)
+
+
+def _collect(args: argparse.Namespace, console: Console) -> int:
+    from founder_gym.data.collect import collect
+    from founder_gym.data.recipes import Part, recipe
+    from founder_gym.data.storage import steps_by_source
+    from founder_gym.tasks import tasks_of_domain
+
+    if args.recipe:
+        parts = list(recipe(args.recipe, args.domain))
+    else:
+        if args.steps is None:
+            raise SystemExit("collect: give --steps N or --recipe NAME")
+        task = args.task or tasks_of_domain(args.domain)[0].name
+        if not task.startswith(f"{args.domain}-"):
+            task = f"{args.domain}-{task}"
+        already = sum(steps_by_source(args.out).values())
+        others = already - steps_by_source(args.out).get((args.policy, task), 0)
+        parts = [Part(args.policy, task, max(args.steps - others, 1))]
+    report = collect(args.domain, parts, args.out, workers=args.workers, seed=args.seed)
+    console.print(
+        f"wrote {report.episodes_written} episodes, {report.steps_written} steps in "
+        f"{report.seconds:.0f} s ({report.steps_per_second:.0f} frames/s); "
+        f"the dataset holds {report.total_steps} steps"
+    )
+    return 0
+
+
+def _info(args: argparse.Namespace, console: Console) -> int:
+    from founder_gym.data.dataset import OfflineDataset
+    from founder_gym.data.inspect import info_tables
+
+    for table in info_tables(OfflineDataset(args.dir)):
+        console.print(table)
+    return 0
+
+
+def _view(args: argparse.Namespace, console: Console) -> int:
+    from founder_gym.data.dataset import OfflineDataset
+    from founder_gym.data.inspect import view_gif
+
+    out = Path(args.out) if args.out else Path(args.dir) / "view.gif"
+    console.print(f"wrote {view_gif(OfflineDataset(args.dir), out, args.episodes, seed=args.seed)}")
+    return 0
+
+
+def _import_genrl(args: argparse.Namespace, console: Console) -> int:
+    from founder_gym.data.genrl_import import import_genrl
+
+    steps = import_genrl(args.source, args.out, args.task)
+    console.print(f"imported {steps} steps into {args.out}")
+    return 0

@@ -1,0 +1,1 @@
+"""Reward-free offline datasets: collection, storage (Minari layout) and sequence sampling."""

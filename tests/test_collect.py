@@ -1,0 +1,141 @@
+"""Collection: every family with every policy at tiny sizes, workers, and kill-and-resume."""
+
+import hashlib
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from founder_gym.data.collect import collect
+from founder_gym.data.dataset import OfflineDataset
+from founder_gym.data.policies import CorrelatedRandomPolicy, PolicyConfig
+from founder_gym.data.recipes import Part, recipe
+from founder_gym.data.storage import steps_by_source
+
+pytestmark = pytest.mark.filterwarnings("ignore::UserWarning", "ignore::DeprecationWarning")
+TINY = PolicyConfig(
+    sac_learning_starts=400, sac_batch=32, sac_net=(32, 32), ppo_steps=64, checkpoint_every=100
+)
+FAMILIES = {
+    "cheetah": "cheetah-run",
+    "kitchen": "kitchen-microwave",
+    "crafter": "crafter-hunt-cow",
+    "reach": "reach-center",
+}
+
+
+@pytest.mark.parametrize("policy", ["random", "explore", "expert"])
+@pytest.mark.parametrize("domain", sorted(FAMILIES))
+def test_collect_every_family_and_policy(tmp_path, domain, policy):
+    task = FAMILIES[domain]
+    report = collect(domain, [Part(policy, task, 1)], tmp_path / "ds", config=TINY, progress=False)
+    assert report.episodes_written == 1
+    data = OfflineDataset(tmp_path / "ds")
+    assert data.domain == domain and len(data) == 1
+    assert data.source(0) == {"policy": policy, "task": task}
+    images = data.images(0)
+    assert images.dtype == np.uint8 and images.shape[1:] == (64, 64, 3) and images.std() > 0
+    privileged = data.privileged(0)
+    for other in (t for t in privileged if t.startswith("reward/")):
+        assert privileged[other].shape == (data.lengths[0] + 1,)
+    assert len([k for k in privileged if k.startswith("reward/")]) >= 3  # every task of the domain
+    if policy != "random":
+        assert (
+            tmp_path
+            / "ds"
+            / "experts"
+            / f"{task}-{'explore' if policy == 'explore' else 'expert'}.zip"
+        ).exists()
+
+
+def test_workers_split_random_collection(tmp_path):
+    report = collect(
+        "reach", [Part("random", "reach-center", 1000)], tmp_path / "ds", workers=2, progress=False
+    )
+    assert report.total_steps == 1000
+    data = OfflineDataset(tmp_path / "ds")
+    assert len(data) == 10
+    # the two workers drew different episodes
+    assert (
+        len({hashlib.sha1(np.asarray(data.images(i)).tobytes()).hexdigest() for i in range(10)})
+        == 10
+    )
+
+
+def test_correlated_random_actions():
+    import gymnasium as gym
+
+    policy = CorrelatedRandomPolicy(gym.spaces.Box(-1, 1, (2,), np.float32), 0.9, 0.5, seed=0)
+    actions = np.stack([policy() for _ in range(2000)])
+    lag = np.corrcoef(actions[:-1, 0], actions[1:, 0])[0, 1]
+    assert lag > 0.8 and np.abs(actions).max() <= 1
+    white = CorrelatedRandomPolicy(gym.spaces.Box(-1, 1, (2,), np.float32), 0.0, 0.5, seed=0)
+    w = np.stack([white() for _ in range(2000)])
+    assert abs(np.corrcoef(w[:-1, 0], w[1:, 0])[0, 1]) < 0.1
+
+
+def _files_digest(root, episodes):
+    return {
+        i: hashlib.sha1((root / "data" / str(i) / "part-0.arrow").read_bytes()).hexdigest()
+        for i in episodes
+    }
+
+
+def test_kill_and_resume_loses_nothing_written(tmp_path):
+    out = tmp_path / "ds"
+    command = [
+        sys.executable,
+        "-m",
+        "founder_gym.cli.main",
+        "collect",
+        "reach",
+        "--steps",
+        "40000",
+        "--out",
+        str(out),
+    ]
+    proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 60
+    while time.time() < deadline and len(list((out / "data").glob("[0-9]*"))) < 30:
+        time.sleep(0.05)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    killed = OfflineDataset(out)  # readable right after the kill
+    assert 30 <= len(killed) < 400
+    killed.validate()
+    digest = _files_digest(out, range(len(killed)))
+    subprocess.run(command, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    resumed = OfflineDataset(out)
+    assert resumed.total_steps == 40000 and len(resumed) == 400
+    assert _files_digest(out, range(len(killed))) == digest  # nothing written was lost or changed
+    assert steps_by_source(out) == {("random", "reach-top-left"): 40000}
+
+
+def test_recipes():
+    parts = recipe("cpu-small-cheetah", "cheetah")
+    assert sum(p.steps for p in parts) == pytest.approx(100_000, abs=10)
+    assert {p.policy for p in parts} == {"random", "explore", "expert"}
+    assert sum(p.steps for p in parts if p.policy == "expert") == pytest.approx(
+        2 / 3 * 100_000, rel=0.01
+    )
+    assert sum(p.steps for p in recipe("paper-walker", "walker")) == 2_500_000
+    with pytest.raises(ValueError, match="for domain 'walker', not 'cheetah'"):
+        recipe("cpu-small-walker", "cheetah")
+    with pytest.raises(ValueError, match="unknown recipe"):
+        recipe("huge-cheetah", "cheetah")
+
+
+def test_bad_collect_arguments(tmp_path):
+    with pytest.raises(ValueError, match="unknown policy"):
+        collect("reach", [Part("greedy", "reach-center", 10)], tmp_path / "a", progress=False)
+    with pytest.raises(ValueError, match="belongs to domain 'cheetah'"):
+        collect("reach", [Part("random", "cheetah-run", 10)], tmp_path / "b", progress=False)
+    collect("reach", [Part("random", "reach-center", 10)], tmp_path / "c", progress=False)
+    from founder_gym.data.storage import DatasetError
+
+    with pytest.raises(DatasetError, match="domain 'reach', not 'cheetah'"):
+        collect("cheetah", [Part("random", "cheetah-run", 10)], tmp_path / "c", progress=False)
