@@ -1,0 +1,133 @@
+"""The text-to-video aligner (as GenRL and FOUNDER use it).
+
+Text and video embeddings of a VLM sit in different regions of its space (the modality
+gap). The aligner is trained on video embeddings only: from a noised embedding
+``norm(0.5 * e + 0.5 * norm(eps))``, ``eps ~ N(0, I)``, it reconstructs ``e`` (loss
+``1 - cos``). Applied to a text embedding, it returns a video-like embedding.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+import torch.nn.functional as F
+from safetensors.torch import load_file, save_file
+from torch import nn
+from tqdm import trange
+
+
+@dataclass(frozen=True)
+class AlignerConfig:
+    """Aligner size and training.
+
+    Attributes:
+        hidden_ratio: bottleneck width as a fraction of ``dim`` (GenRL: 512 -> 256 -> 512).
+        signal: weight of the clean embedding in the noised input.
+        steps: gradient steps.
+        batch_size: embeddings per step.
+        lr: Adam learning rate.
+    """
+
+    hidden_ratio: float = 0.5
+    signal: float = 0.5
+    steps: int = 2000
+    batch_size: int = 256
+    lr: float = 1e-3
+
+
+class Aligner(nn.Module):
+    """A residual U-Net-like MLP ``dim -> hidden -> dim`` on L2-normalised embeddings.
+
+    Args:
+        dim: embedding size.
+        hidden_ratio: bottleneck width / ``dim``.
+    """
+
+    def __init__(self, dim: int, hidden_ratio: float = 0.5) -> None:
+        super().__init__()
+        hidden = max(int(dim * hidden_ratio), 8)
+        self.dim = dim
+        self.down = nn.Sequential(
+            nn.Linear(dim, dim), nn.LayerNorm(dim), nn.SiLU(), nn.Linear(dim, hidden)
+        )
+        self.mid = nn.Sequential(nn.LayerNorm(hidden), nn.SiLU(), nn.Linear(hidden, hidden))
+        self.up = nn.Sequential(nn.LayerNorm(2 * hidden), nn.SiLU(), nn.Linear(2 * hidden, dim))
+
+    def forward(self, e: torch.Tensor) -> torch.Tensor:
+        """``(N, dim)`` -> ``(N, dim)`` L2-normalised, with a skip connection."""
+        h = self.down(e)
+        out = self.up(torch.cat([h, self.mid(h)], dim=-1))
+        return F.normalize(e + out, dim=-1)
+
+
+def noised(
+    e: torch.Tensor, signal: float, generator: torch.Generator | None = None
+) -> torch.Tensor:
+    """``norm(signal * e + (1 - signal) * norm(eps))``, ``eps ~ N(0, I)``."""
+    eps = torch.randn(e.shape, generator=generator, dtype=e.dtype)
+    return F.normalize(signal * e + (1 - signal) * F.normalize(eps, dim=-1), dim=-1)
+
+
+def alignment_loss(prediction: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """Mean ``1 - cos(prediction, target)``."""
+    return (1 - F.cosine_similarity(prediction, target, dim=-1)).mean()
+
+
+def train_aligner(
+    video_embeddings: torch.Tensor,
+    config: AlignerConfig | None = None,
+    seed: int = 0,
+    progress: bool = True,
+) -> Aligner:
+    """Train an aligner on ``(N, dim)`` video embeddings (L2-normalised)."""
+    config = config or AlignerConfig()
+    if video_embeddings.ndim != 2 or len(video_embeddings) == 0:
+        raise ValueError(
+            f"video_embeddings must be a non-empty (N, dim) tensor, got {tuple(video_embeddings.shape)}"
+        )
+    torch.manual_seed(seed)
+    generator = torch.Generator().manual_seed(seed)
+    data = F.normalize(video_embeddings.float(), dim=-1)
+    model = Aligner(data.shape[1], config.hidden_ratio)
+    optimizer = torch.optim.Adam(model.parameters(), lr=config.lr)
+    bar = trange(config.steps, desc="aligner", disable=not progress)
+    for _ in bar:
+        idx = torch.randint(0, len(data), (config.batch_size,), generator=generator)
+        target = data[idx]
+        loss = alignment_loss(model(noised(target, config.signal, generator)), target)
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+        bar.set_postfix(loss=f"{loss.item():.4f}")
+    return model.eval()
+
+
+def save_aligner(model: Aligner, path: str | Path, vlm_identity: str) -> Path:
+    """Save as safetensors, with the VLM identity it belongs to in the metadata."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    save_file(model.state_dict(), str(path), metadata={"vlm": vlm_identity, "dim": str(model.dim)})
+    return path
+
+
+def load_aligner(path: str | Path, vlm_identity: str, hidden_ratio: float = 0.5) -> Aligner:
+    """Load an aligner, refusing one trained for another VLM.
+
+    Raises:
+        FileNotFoundError: no file at ``path``.
+        ValueError: the file belongs to another VLM.
+    """
+    from safetensors import safe_open
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"no aligner at {path}; train one with `founder-gym vlm align`")
+    with safe_open(str(path), "pt") as f:
+        meta = f.metadata() or {}
+    if meta.get("vlm") != vlm_identity:
+        raise ValueError(f"{path}: aligner of VLM {meta.get('vlm')!r}, not {vlm_identity!r}")
+    model = Aligner(int(meta["dim"]), hidden_ratio)
+    model.load_state_dict(load_file(str(path)))
+    return model.eval()

@@ -1,0 +1,96 @@
+"""VLM backends: the real Hugging Face loading code on tiny random models, errors, aligner."""
+
+import numpy as np
+import pytest
+import torch
+import torch.nn.functional as F
+
+from founder_gym.vlm import load_vlm
+from founder_gym.vlm.aligner import AlignerConfig, load_aligner, save_aligner, train_aligner
+from founder_gym.vlm.preprocess import IMAGENET_MEAN, IMAGENET_STD, frames_to_model_input
+
+from .vlm_fixtures import save_tiny_clip, save_tiny_xclip
+
+
+@pytest.fixture(scope="module")
+def tiny_models(tmp_path_factory):
+    root = tmp_path_factory.mktemp("hf")
+    return {"xclip": save_tiny_xclip(root / "xclip"), "clip": save_tiny_clip(root / "clip")}
+
+
+@pytest.mark.parametrize("name", ["xclip", "clip"])
+def test_hf_backend_interface(tiny_models, name):
+    vlm = load_vlm(
+        name, model_id_or_path=str(tiny_models[name]), local_files_only=True, batch_size=2
+    )
+    assert vlm.frames_per_clip == 8
+    clips = np.random.default_rng(0).integers(0, 256, (5, 8, 64, 64, 3), dtype=np.uint8)
+    video = vlm.embed_video(clips)
+    text = vlm.embed_text(["a robot runs fast", "the cheetah flips"])
+    assert video.shape == (5, vlm.dim) and text.shape == (2, vlm.dim)
+    torch.testing.assert_close(video.norm(dim=-1), torch.ones(5))
+    torch.testing.assert_close(
+        vlm.embed_video(clips[:2]), video[:2], atol=1e-5, rtol=1e-4
+    )  # batching
+    assert not torch.allclose(video[0], video[1])
+    same = load_vlm(name, model_id_or_path=str(tiny_models[name]), local_files_only=True)
+    assert same.identity == vlm.identity and vlm.identity.startswith(f"{name}-")
+
+
+@pytest.mark.parametrize(
+    ("clips", "message"),
+    [
+        (np.zeros((2, 7, 64, 64, 3), np.uint8), "must have 8 frames, got 7"),
+        (np.zeros((2, 8, 64, 64, 3), np.float32), "got dtype float32"),
+        (np.zeros((8, 64, 64, 3), np.uint8), r"got shape \(8, 64, 64, 3\)"),
+        ([[0]], "numpy array or tensor, got list"),
+    ],
+)
+def test_bad_clips(tiny_models, clips, message):
+    vlm = load_vlm("clip", model_id_or_path=str(tiny_models["clip"]), local_files_only=True)
+    with pytest.raises(ValueError, match=message):
+        vlm.embed_video(clips)
+
+
+def test_bad_texts_and_missing_weights(tiny_models, tmp_path):
+    vlm = load_vlm("xclip", model_id_or_path=str(tiny_models["xclip"]), local_files_only=True)
+    with pytest.raises(ValueError, match=r"texts\[1\] is empty"):
+        vlm.embed_text(["run", "  "])
+    with pytest.raises(ValueError, match="list of strings, got str"):
+        vlm.embed_text("run")
+    with pytest.raises(FileNotFoundError, match="cannot load"):
+        load_vlm("xclip", model_id_or_path=str(tmp_path / "nothing"), local_files_only=True)
+    with pytest.raises(ImportError, match="InternVideo2"):
+        load_vlm("internvideo2", checkpoint="x.pt", config="c.py")
+    with pytest.raises(ValueError, match="unknown VLM backend"):
+        load_vlm("gpt")
+
+
+def test_preprocessing_resizes_and_normalises():
+    frames = torch.full((1, 8, 64, 64, 3), 255, dtype=torch.uint8)
+    x = frames_to_model_input(frames, 224, IMAGENET_MEAN, IMAGENET_STD)
+    assert x.shape == (1, 8, 3, 224, 224)
+    expected = (1 - torch.tensor(IMAGENET_MEAN)) / torch.tensor(IMAGENET_STD)
+    torch.testing.assert_close(x[0, 0, :, 100, 100], expected)
+
+
+def test_aligner_closes_a_modality_gap(tmp_path):
+    # Video embeddings fill a low-dimensional cone, as real ones do; text embeddings of the
+    # same clips sit off it, shifted along a direction video embeddings never take.
+    g = torch.Generator().manual_seed(0)
+    dim, n, rank = 32, 2000, 4
+    basis, _ = torch.linalg.qr(torch.randn(dim, rank + 2, generator=g))
+    centre, span, gap = basis[:, 0], basis[:, 1 : rank + 1], basis[:, rank + 1]
+    raw = 2 * centre + torch.randn(n, rank, generator=g) @ span.T
+    video = F.normalize(raw, dim=-1)
+    text = F.normalize(raw + 1.5 * gap, dim=-1)
+    model = train_aligner(video[:1500], AlignerConfig(steps=600, batch_size=128), progress=False)
+    before = F.cosine_similarity(text[1500:], video[1500:]).mean()
+    with torch.no_grad():
+        after = F.cosine_similarity(model(text[1500:]), video[1500:]).mean()
+    assert after > before + 0.05
+    path = save_aligner(model, tmp_path / "aligner.safetensors", "clip-abc")
+    loaded = load_aligner(path, "clip-abc")
+    torch.testing.assert_close(loaded(text[:4]), model(text[:4]))
+    with pytest.raises(ValueError, match="aligner of VLM 'clip-abc', not 'mini-x'"):
+        load_aligner(path, "mini-x")
