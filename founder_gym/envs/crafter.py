@@ -33,7 +33,7 @@ from crafter import constants
 from gymnasium import spaces
 
 from founder_gym.envs.crafter_view import CachedItemView, DeterministicWorld, FastLocalView
-from founder_gym.envs.prompt_env import PromptEnv
+from founder_gym.envs.prompt_env import PromptEnv, check_positive_int
 
 TASK_ACHIEVEMENTS: dict[str, str] = {
     "hunt-cow": "eat_cow",
@@ -80,8 +80,7 @@ class CrafterEnv(PromptEnv):
     ) -> None:
         if task not in TASK_ACHIEVEMENTS:
             raise ValueError(f"unknown crafter task {task!r}; known: {sorted(TASK_ACHIEVEMENTS)}")
-        if not isinstance(episode_steps, int) or episode_steps < 1:
-            raise ValueError(f"episode_steps must be a positive int, got {episode_steps!r}")
+        check_positive_int("episode_steps", episode_steps)
         # state: inventory, position (2), facing (2), daylight, sleeping
         super().__init__(
             f"crafter-{task}",

@@ -14,7 +14,7 @@ import numpy as np
 from gymnasium import spaces
 
 from founder_gym.envs.dmc_tasks import CAMERAS, make_dmc
-from founder_gym.envs.prompt_env import PromptEnv
+from founder_gym.envs.prompt_env import PromptEnv, check_positive_int
 from founder_gym.envs.rendering import FastCamera, RenderSettings
 from founder_gym.tasks import tasks_of_domain
 
@@ -57,8 +57,7 @@ class DMCEnv(PromptEnv):
         pixels: bool = True,
         all_tasks: bool = False,
     ) -> None:
-        if not isinstance(action_repeat, int) or action_repeat < 1:
-            raise ValueError(f"action_repeat must be a positive int, got {action_repeat!r}")
+        check_positive_int("action_repeat", action_repeat)
         self._dmc = make_dmc(domain, task)
         self.physics = self._dmc.physics
         action_spec = self._dmc.action_spec()

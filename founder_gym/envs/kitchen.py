@@ -30,7 +30,7 @@ from gymnasium_robotics.envs.franka_kitchen.kitchen_env import (
 )
 from gymnasium_robotics.envs.franka_kitchen.kitchen_env import KitchenEnv as _RoboticsKitchen
 
-from founder_gym.envs.prompt_env import PromptEnv
+from founder_gym.envs.prompt_env import PromptEnv, check_positive_int
 from founder_gym.envs.rendering import CameraView, FreeCameraRenderer, RenderSettings
 
 # task id suffix -> the kitchen's element name
@@ -133,8 +133,7 @@ class KitchenEnv(PromptEnv):
             raise ValueError(f"unknown kitchen view {view!r}; known: {sorted(VIEWS)}")
         if robot_mesh not in ("proxy", "full"):
             raise ValueError(f"robot_mesh must be 'proxy' or 'full', got {robot_mesh!r}")
-        if not isinstance(action_repeat, int) or action_repeat < 1:
-            raise ValueError(f"action_repeat must be a positive int, got {action_repeat!r}")
+        check_positive_int("action_repeat", action_repeat)
         self.element = TASK_ELEMENTS[task]
         self.threshold = SUCCESS_THRESHOLDS[self.element]
         self._kitchen = _RoboticsKitchen(

@@ -29,6 +29,13 @@ from founder_gym.envs.prompts import (
 from founder_gym.tasks import TaskSpec, get_task
 
 
+def check_positive_int(name: str, value: Any) -> int:
+    """Return ``value`` if it is a positive int, else raise ``ValueError`` naming ``name``."""
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ValueError(f"{name} must be a positive int, got {value!r}")
+    return value
+
+
 class PromptEnv(gym.Env):
     """Shared prompt-goal machinery; subclasses provide the simulator.
 

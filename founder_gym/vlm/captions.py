@@ -1,0 +1,333 @@
+"""Captions of 8-step clips from privileged simulator state, for training the embedded VLM.
+
+Captions describe what a clip shows in generic words, with paraphrase variety; they never
+copy the evaluation prompts of the task table. ``caption_clip(domain, states, rng)`` reads
+the clip's stored ``state`` rows (the layout each env documents) and composes: the body,
+its posture, height, speed and direction, rotation (locomotion); which object moved and how
+(kitchen); what the player did (Crafter, from inventory changes); where the point is (reach).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+# Thresholds (SI units; angles in radians, angular velocities in rad/s).
+FAST = 4.0
+MOVING = 1.0
+STILL = 0.4
+SPIN = 3.0
+UPRIGHT = 0.8
+INVERTED = -0.5
+NOSE_UP = -1.0  # cheetah body pitch (rooty) when standing on its back legs
+NOSE_DOWN = 1.0
+KITCHEN_MOVED = 0.02
+
+BODIES: dict[str, tuple[str, ...]] = {
+    "cheetah": ("a cheetah-like robot", "a two-legged cheetah robot", "the cheetah robot"),
+    "walker": ("a two-legged walker", "a bipedal walker robot", "the walker"),
+    "stickman": ("a humanoid stick figure", "a stick-figure humanoid", "the stickman"),
+    "quadruped": ("a four-legged spider robot", "a quadruped robot", "the spider-like robot"),
+}
+
+
+def _pick(rng: np.random.Generator, options: Sequence[str]) -> str:
+    return options[int(rng.integers(len(options)))]
+
+
+def _speed_phrase(v: float, rng: np.random.Generator) -> str:
+    if v > FAST:
+        return _pick(
+            rng, ("sprinting forward", "running fast to the front", "moving forward at high speed")
+        )
+    if v > MOVING:
+        return _pick(rng, ("moving forward", "walking ahead", "going forward"))
+    if v < -MOVING:
+        return _pick(rng, ("moving backward", "going in reverse", "drifting backwards"))
+    if abs(v) < STILL:
+        return _pick(rng, ("staying in place", "not moving much", "holding still"))
+    return _pick(rng, ("moving slowly", "shuffling along", "creeping forward"))
+
+
+def _spin_phrase(w: float, rng: np.random.Generator) -> str | None:
+    if w > SPIN:
+        return _pick(
+            rng, ("rotating forward head over heels", "doing a forward flip", "spinning forward")
+        )
+    if w < -SPIN:
+        return _pick(rng, ("rotating backward", "doing a backflip", "spinning backwards"))
+    return None
+
+
+def _posture_phrase(
+    upright: float, height: float | None, tall: float, rng: np.random.Generator
+) -> str:
+    if upright < INVERTED:
+        return _pick(rng, ("upside down", "lying on its back", "turned over"))
+    if upright > UPRIGHT and (height is None or height > tall):
+        return _pick(rng, ("upright", "standing tall", "balanced on its feet"))
+    if height is not None and height < 0.5 * tall:
+        return _pick(rng, ("lying on the ground", "collapsed on the floor", "down on the ground"))
+    return _pick(rng, ("crouched", "bent over", "leaning"))
+
+
+def _locomotion(body: str, posture: str, v: float, w: float, rng: np.random.Generator) -> str:
+    parts = [body, posture, _speed_phrase(v, rng)]
+    spin = _spin_phrase(w, rng)
+    if spin:
+        parts[2] = spin
+    template = _pick(rng, ("{0}, {1}, {2}", "{0} {2} while {1}", "{0} is {1} and {2}"))
+    return template.format(*parts)
+
+
+def _cheetah(s: np.ndarray, rng: np.random.Generator) -> str:
+    # state: qpos[1:] = rootz, rooty, 6 joints; qvel = rootx, rootz, rooty, 6 joints
+    pitch, v, w = float(s[:, 1].mean()), float(s[:, 8].mean()), float(s[:, 10].mean())
+    body = _pick(rng, BODIES["cheetah"])
+    if abs(w) > SPIN:
+        posture = _pick(rng, ("in the air", "off the ground", "tumbling"))
+    elif pitch < NOSE_UP:
+        posture = _pick(
+            rng,
+            ("upright on its back legs", "standing up on its hind legs", "balancing vertically"),
+        )
+    elif pitch > NOSE_DOWN:
+        posture = _pick(rng, ("nose down on its front legs", "tipped forward", "head down"))
+    elif abs(np.cos(pitch)) < 0.3 or np.cos(pitch) < INVERTED:
+        posture = _pick(rng, ("upside down", "on its back", "flipped over"))
+    else:
+        posture = _pick(rng, ("level on both legs", "horizontal", "on its feet"))
+    return _locomotion(body, posture, v, w, rng)
+
+
+def _planar(
+    domain: str, bodies: int, tall: float
+) -> Callable[[np.ndarray, np.random.Generator], str]:
+    def caption(s: np.ndarray, rng: np.random.Generator) -> str:
+        # state: orientations (xx, xz per body), torso height, qvel = rootz, rootx, rooty, ...
+        upright = float(s[:, 0].mean())
+        height = float(s[:, 2 * bodies].mean())
+        v, w = float(s[:, 2 * bodies + 2].mean()), float(s[:, 2 * bodies + 3].mean())
+        posture = _posture_phrase(upright, height, tall, rng)
+        return _locomotion(_pick(rng, BODIES[domain]), posture, v, w, rng)
+
+    return caption
+
+
+def _quadruped(s: np.ndarray, rng: np.random.Generator) -> str:
+    # state: egocentric joints (44), torso velocity (3), torso upright (1), imu (6), forces (24)
+    v, upright = float(s[:, 44].mean()), float(s[:, 47].mean())
+    return _locomotion(
+        _pick(rng, BODIES["quadruped"]), _posture_phrase(upright, None, 0.0, rng), v, 0.0, rng
+    )
+
+
+# kitchen state: robot qpos (9), robot qvel (9), object qpos (21) from data.qpos[9:]
+_KITCHEN_OBJECTS: dict[str, tuple[slice, Sequence[str], Sequence[str]]] = {
+    "microwave": (
+        slice(31, 32),
+        ("the microwave door swings open", "the robot opens the microwave"),
+        ("the microwave door is open", "an open microwave"),
+    ),
+    "slide": (
+        slice(28, 29),
+        ("the sliding cabinet door moves", "the robot slides the upper cabinet"),
+        ("the slide cabinet is open", "the upper cabinet door slid aside"),
+    ),
+    "light": (
+        slice(26, 28),
+        ("the light switch is flipped", "the robot turns the light switch"),
+        ("the light is on", "the lamp above the stove is lit"),
+    ),
+    "burner": (
+        slice(20, 22),
+        ("the bottom burner knob turns", "the robot twists a stove knob"),
+        ("the burner knob is turned", "a stove burner is on"),
+    ),
+    "kettle": (
+        slice(32, 35),
+        ("the kettle slides across the stove", "the robot pushes the kettle"),
+        ("the kettle has moved", "the kettle sits in a new place"),
+    ),
+}
+_KITCHEN_GOALS: dict[str, np.ndarray] = {
+    "microwave": np.array([-0.75]),
+    "slide": np.array([0.37]),
+    "light": np.array([-0.69, -0.05]),
+    "burner": np.array([-0.88, -0.01]),
+    "kettle": np.array([-0.23, 0.75, 1.62]),
+}
+_KITCHEN_START: dict[str, np.ndarray] = {
+    "microwave": np.array([0.0]),
+    "slide": np.array([0.0]),
+    "light": np.array([-0.0002, 0.0]),
+    "burner": np.array([0.0, 0.0]),
+    "kettle": np.array([-0.269, 0.350, 1.619]),
+}
+
+
+def _kitchen(s: np.ndarray, rng: np.random.Generator) -> str:
+    moving, done = [], []
+    for name, (cols, moving_words, done_words) in _KITCHEN_OBJECTS.items():
+        values = s[:, cols]
+        if np.linalg.norm(values[-1] - values[0]) > KITCHEN_MOVED:
+            moving.append(_pick(rng, moving_words))
+        start, goal = _KITCHEN_START[name], _KITCHEN_GOALS[name]
+        if np.linalg.norm(values[-1] - goal) < 0.5 * np.linalg.norm(start - goal):
+            done.append(_pick(rng, done_words))
+    if moving:
+        return _pick(rng, ("{}", "in the kitchen, {}", "a robot arm at the counter: {}")).format(
+            " and ".join(moving)
+        )
+    if done:
+        return _pick(rng, ("{}", "the kitchen with {}", "a robot arm near {}")).format(
+            " and ".join(done)
+        )
+    return _pick(
+        rng,
+        (
+            "a robot arm moves around the kitchen counter",
+            "the robot arm reaches over the stove",
+            "a kitchen robot moving without touching anything",
+        ),
+    )
+
+
+_CRAFTER_ITEMS = (
+    "health",
+    "food",
+    "drink",
+    "energy",
+    "sapling",
+    "wood",
+    "stone",
+    "coal",
+    "iron",
+    "diamond",
+    "wood_pickaxe",
+    "stone_pickaxe",
+    "iron_pickaxe",
+    "wood_sword",
+    "stone_sword",
+    "iron_sword",
+)
+_CRAFTER_GAINS: dict[str, Sequence[str]] = {
+    "food": ("the player eats", "eating food", "the player finds something to eat"),
+    "drink": (
+        "the player drinks from the water",
+        "drinking at a lake",
+        "the player quenches thirst",
+    ),
+    "sapling": (
+        "the player picks up a sapling",
+        "gathering a sapling from the grass",
+        "collecting a young plant",
+    ),
+    "wood": (
+        "the player chops a tree and gets wood",
+        "cutting wood from a tree",
+        "collecting logs",
+    ),
+    "stone": ("the player mines stone", "digging stone", "collecting rock"),
+    "coal": ("the player mines coal", "collecting coal", "digging out coal"),
+    "iron": ("the player mines iron", "collecting iron ore", "digging iron"),
+    "wood_pickaxe": (
+        "the player crafts a wooden pickaxe",
+        "making a pickaxe at a table",
+        "crafting a tool",
+    ),
+    "wood_sword": (
+        "the player crafts a wooden sword",
+        "making a sword at a table",
+        "crafting a weapon",
+    ),
+}
+_CRAFTER_LOSSES: dict[str, Sequence[str]] = {
+    "wood": ("the player builds something from wood", "placing a wooden object", "using up wood"),
+    "health": ("the player gets hurt", "the player takes damage", "losing health"),
+    "sapling": ("the player plants a sapling", "placing a plant", "planting a tree"),
+    "stone": ("the player places a stone block", "building with stone", "using up stone"),
+}
+
+
+def _crafter(s: np.ndarray, rng: np.random.Generator) -> str:
+    n = len(_CRAFTER_ITEMS)
+    change = s[-1, :n] - s[0, :n]
+    events = []
+    for i, item in enumerate(_CRAFTER_ITEMS):
+        if change[i] > 0 and item in _CRAFTER_GAINS:
+            events.append(_pick(rng, _CRAFTER_GAINS[item]))
+        elif change[i] < 0 and item in _CRAFTER_LOSSES:
+            events.append(_pick(rng, _CRAFTER_LOSSES[item]))
+    moved = np.abs(s[-1, n : n + 2] - s[0, n : n + 2]).sum()
+    night = float(s[:, n + 4].mean()) < 0.3
+    sleeping = float(s[:, n + 5].mean()) > 0.5
+    if sleeping:
+        events.append(
+            _pick(rng, ("the player sleeps", "sleeping on the ground", "the player rests"))
+        )
+    if not events:
+        events.append(
+            _pick(
+                rng, ("the player walks around", "exploring the world", "wandering the grassland")
+            )
+            if moved > 1
+            else _pick(rng, ("the player stands still", "the player waits", "idling in place"))
+        )
+    text = " and ".join(events)
+    if night:
+        text += _pick(rng, (" at night", " in the dark", " after sunset"))
+    return _pick(rng, ("{}", "in a blocky 2D world, {}", "top-down game: {}")).format(text)
+
+
+_REGIONS = ((0.35, "top", "upper"), (-0.35, "bottom", "lower"))
+
+
+def _reach(s: np.ndarray, rng: np.random.Generator) -> str:
+    x, y = (float(v) for v in s[-1, :2])
+    vertical = "top" if y > 0.35 else "bottom" if y < -0.35 else ""
+    horizontal = "left" if x < -0.35 else "right" if x > 0.35 else ""
+    where = f"{vertical} {horizontal}".strip()
+    if not where:
+        place = _pick(
+            rng, ("in the middle of the arena", "near the centre", "at the centre of the square")
+        )
+    elif vertical and horizontal:
+        place = _pick(
+            rng,
+            (f"in the {where} corner", f"at the {where} of the arena", f"near the {where} corner"),
+        )
+    else:
+        place = _pick(
+            rng, (f"at the {where} side", f"near the {where} edge", f"on the {where} of the arena")
+        )
+    step = s[-1, :2] - s[0, :2]
+    motion = "still" if np.linalg.norm(step) < 0.05 else "moving"
+    dot = _pick(rng, ("an orange dot", "the point", "a small marker"))
+    return f"{dot} {place}" if motion == "still" else f"{dot} moving, now {place}"
+
+
+CAPTIONERS: dict[str, Callable[[np.ndarray, np.random.Generator], str]] = {
+    "cheetah": _cheetah,
+    "walker": _planar("walker", 7, 1.2),
+    "stickman": _planar("stickman", 13, 1.15),
+    "quadruped": _quadruped,
+    "kitchen": _kitchen,
+    "crafter": _crafter,
+    "reach": _reach,
+}
+
+
+def caption_clip(domain: str, states: np.ndarray, rng: np.random.Generator) -> str:
+    """A caption of a clip from its privileged states ``(F, D)``.
+
+    Raises:
+        ValueError: no captioner for ``domain``, or ``states`` is not 2-D.
+    """
+    if domain not in CAPTIONERS:
+        raise ValueError(f"no captioner for domain {domain!r}; known: {sorted(CAPTIONERS)}")
+    states = np.asarray(states, np.float64)
+    if states.ndim != 2 or len(states) < 2:
+        raise ValueError(f"states must be (F >= 2, D), got shape {states.shape}")
+    return CAPTIONERS[domain](states, rng)

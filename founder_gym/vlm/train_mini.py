@@ -1,0 +1,176 @@
+"""Train the mini VLM contrastively on captioned clips of collected datasets.
+
+Clips are 8 consecutive steps of any dataset (any domain, any camera); their captions come
+from the privileged state (:mod:`founder_gym.vlm.captions`), so they are never read by
+FOUNDER's own training. Loss: symmetric InfoNCE with a learned temperature, where clips
+whose captions are the same string count as positives of each other (no false negatives).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from tqdm import trange
+
+from founder_gym.data.dataset import OfflineDataset
+from founder_gym.vlm.captions import caption_clip
+from founder_gym.vlm.mini import MiniConfig, MiniVLMModel, load_minilm, minilm_sentences, save_mini
+
+MAX_LOGIT_SCALE = 100.0
+STATE_CACHE_EPISODES = 4096
+SENTENCE_CACHE = 200_000
+
+
+class SentenceCache:
+    """MiniLM embeddings of captions, computed once per distinct string (captions repeat)."""
+
+    def __init__(self) -> None:
+        self.encoder, self.tokenizer = load_minilm()
+        self._cache: dict[str, torch.Tensor] = {}
+
+    def __call__(self, captions: list[str]) -> torch.Tensor:
+        """``(N, 384)`` embeddings of ``captions``."""
+        missing = [c for c in dict.fromkeys(captions) if c not in self._cache]
+        if missing:
+            if len(self._cache) + len(missing) > SENTENCE_CACHE:
+                self._cache.clear()
+            fresh = minilm_sentences(self.encoder, self.tokenizer, missing, torch.device("cpu"))
+            self._cache.update(zip(missing, fresh, strict=True))
+        return torch.stack([self._cache[c] for c in captions])
+
+
+@dataclass(frozen=True)
+class MiniTrainConfig:
+    """Training recipe of the mini VLM.
+
+    Attributes:
+        steps: gradient steps.
+        batch_size: clips per step.
+        lr: AdamW learning rate.
+        weight_decay: AdamW weight decay.
+        seed: seed of clip sampling, captions and initialisation.
+        holdout_every: every n-th episode of each dataset is held out for evaluation.
+    """
+
+    steps: int = 3000
+    batch_size: int = 64
+    lr: float = 1e-3
+    weight_decay: float = 1e-4
+    seed: int = 0
+    holdout_every: int = 10
+
+
+class CaptionedClips:
+    """Samples (clip, caption) pairs from datasets of several domains.
+
+    Args:
+        datasets: the datasets.
+        frames: clip length.
+        split: ``"train"`` or ``"holdout"`` episodes.
+        holdout_every: every n-th episode is held out.
+        seed: sampling seed.
+    """
+
+    def __init__(
+        self,
+        datasets: Sequence[OfflineDataset],
+        frames: int,
+        split: str,
+        holdout_every: int,
+        seed: int,
+    ) -> None:
+        self.datasets = list(datasets)
+        self.frames = frames
+        self.rng = np.random.default_rng(seed)
+        self.pools: list[np.ndarray] = []
+        for data in self.datasets:
+            ids = np.arange(len(data))
+            held = ids % holdout_every == holdout_every - 1
+            chosen = ids[held] if split == "holdout" else ids[~held]
+            self.pools.append(chosen[data.lengths[chosen] + 1 >= frames])
+        if not any(len(p) for p in self.pools):
+            raise ValueError(f"no {split} episode of at least {frames} steps in the datasets")
+        self._states: dict[tuple[int, int], np.ndarray] = {}
+
+    def _episode_states(self, d: int, episode: int) -> np.ndarray:
+        key = (d, episode)
+        if key not in self._states:
+            if len(self._states) >= STATE_CACHE_EPISODES:
+                self._states.pop(next(iter(self._states)))
+            self._states[key] = self.datasets[d].privileged(episode)["state"]
+        return self._states[key]
+
+    def sample(self, count: int) -> tuple[torch.Tensor, list[str]]:
+        """``count`` clips uint8 ``(count, F, S, S, 3)`` and their captions."""
+        clips, captions = [], []
+        usable = [i for i, p in enumerate(self.pools) if len(p)]
+        for _ in range(count):
+            d = usable[int(self.rng.integers(len(usable)))]
+            data = self.datasets[d]
+            episode = int(self.pools[d][int(self.rng.integers(len(self.pools[d])))])
+            start = int(self.rng.integers(0, data.lengths[episode] + 2 - self.frames))
+            clips.append(np.asarray(data.images(episode)[start : start + self.frames]))
+            states = self._episode_states(d, episode)[start : start + self.frames]
+            captions.append(caption_clip(data.domain, states, self.rng))
+        return torch.from_numpy(np.stack(clips)), captions
+
+
+def contrastive_loss(
+    video: torch.Tensor, text: torch.Tensor, captions: list[str], scale: torch.Tensor
+) -> torch.Tensor:
+    """Symmetric multi-positive InfoNCE over a batch (same caption = positive)."""
+    logits = scale * video @ text.T
+    ids = {c: i for i, c in enumerate(dict.fromkeys(captions))}
+    labels = torch.tensor([ids[c] for c in captions])
+    positive = (labels[:, None] == labels[None, :]).float()
+    targets = positive / positive.sum(1, keepdim=True)
+    return 0.5 * (
+        torch.sum(-targets * F.log_softmax(logits, 1), 1).mean()
+        + torch.sum(-targets * F.log_softmax(logits.T, 1), 1).mean()
+    )
+
+
+def train_mini(
+    datasets: Sequence[OfflineDataset],
+    out: str | Path,
+    model_config: MiniConfig | None = None,
+    config: MiniTrainConfig | None = None,
+    progress: bool = True,
+) -> Path:
+    """Train the mini VLM and save it to ``out`` (safetensors)."""
+    model_config = model_config or MiniConfig()
+    config = config or MiniTrainConfig()
+    torch.manual_seed(config.seed)
+    model = MiniVLMModel(model_config)
+    sentences_of = SentenceCache()
+    clips = CaptionedClips(
+        datasets, model_config.frames, "train", config.holdout_every, config.seed
+    )
+    optimizer = torch.optim.AdamW(
+        [p for p in model.parameters() if p.requires_grad],
+        lr=config.lr,
+        weight_decay=config.weight_decay,
+    )
+    schedule = torch.optim.lr_scheduler.CosineAnnealingLR(optimizer, config.steps)
+    bar = trange(config.steps, desc="train mini VLM", disable=not progress)
+    for _ in bar:
+        frames, captions = clips.sample(config.batch_size)
+        sentences = sentences_of(captions)
+        with torch.autocast("cpu", dtype=torch.bfloat16):
+            video = model.embed_video(frames)
+        video = F.normalize(video.float(), dim=-1)
+        text = model.embed_sentence(sentences)
+        scale = model.log_inv_temperature.exp().clamp(max=MAX_LOGIT_SCALE)
+        loss = contrastive_loss(video, text, captions, scale)
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+        schedule.step()
+        bar.set_postfix(loss=f"{loss.item():.3f}", temp=f"{1 / scale.item():.3f}")
+    domains = sorted({d.domain for d in datasets})
+    return save_mini(model.eval(), out, {"domains": ",".join(domains), "steps": str(config.steps)})
