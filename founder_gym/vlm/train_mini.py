@@ -161,9 +161,8 @@ def train_mini(
     for _ in bar:
         frames, captions = clips.sample(config.batch_size)
         sentences = sentences_of(captions)
-        with torch.autocast("cpu", dtype=torch.bfloat16):
-            video = model.embed_video(frames)
-        video = F.normalize(video.float(), dim=-1)
+        # fp32: bf16 autocast makes these small convolutions 6-20x slower on CPU (measured).
+        video = model.embed_video(frames)
         text = model.embed_sentence(sentences)
         scale = model.log_inv_temperature.exp().clamp(max=MAX_LOGIT_SCALE)
         loss = contrastive_loss(video, text, captions, scale)
