@@ -58,9 +58,12 @@ def _collect(args: argparse.Namespace, console: Console) -> int:
         task = args.task or tasks_of_domain(args.domain)[0].name
         if not task.startswith(f"{args.domain}-"):
             task = f"{args.domain}-{task}"
-        already = sum(steps_by_source(args.out).values())
-        others = already - steps_by_source(args.out).get((args.policy, task), 0)
-        parts = [Part(args.policy, task, max(args.steps - others, 1))]
+        held = steps_by_source(args.out)
+        others = sum(held.values()) - held.get((args.policy, task), 0)
+        if args.steps - others <= 0:
+            console.print(f"{args.out} already holds {sum(held.values())} steps (>= {args.steps})")
+            return 0
+        parts = [Part(args.policy, task, args.steps - others)]
     report = collect(args.domain, parts, args.out, workers=args.workers, seed=args.seed)
     console.print(
         f"wrote {report.episodes_written} episodes, {report.steps_written} steps in "
