@@ -47,3 +47,34 @@ def test_embed_once_reuse_and_invalidate(tmp_path):
     assert len(load_embeddings(root, vlm.identity)) == 3
     with pytest.raises(FileNotFoundError, match="founder-gym embed"):
         load_embeddings(root, "mini-other")
+
+
+def test_cli_embed_and_align(tmp_path, capsys):
+    from founder_gym.cli.main import main
+
+    root = tmp_path / "reach-v0"
+    collect("reach", [Part("random", "reach-center", 200)], root, progress=False)
+    model = str(save_tiny_clip(tmp_path / "clip"))
+    assert main(["embed", str(root), "--vlm", "clip", "--model", model, "--offline"]) == 0
+    assert "embedded 2 episodes" in capsys.readouterr().out
+    out = tmp_path / "aligner.safetensors"
+    args = [
+        "vlm",
+        "align",
+        str(root),
+        "--vlm",
+        "clip",
+        "--model",
+        model,
+        "--offline",
+        "--out",
+        str(out),
+        "--steps",
+        "20",
+    ]
+    assert main(args) == 0 and out.exists()
+    assert (
+        main(["embed", str(root), "--vlm", "mini", "--model", str(tmp_path / "none.safetensors")])
+        == 2
+    )
+    assert "vlm train" in capsys.readouterr().out

@@ -5,6 +5,8 @@ Subcommands:
     demo      run the end-to-end demo job on the embedded defaults
     collect   collect a reward-free offline dataset (random, explore, expert, recipes)
     dataset   info, view or import-genrl a dataset
+    embed     cache the VLM clip embeddings of every dataset step
+    vlm       train the mini VLM or a text-to-video aligner
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ from pathlib import Path
 
 from rich.console import Console
 
-from founder_gym.cli import data_commands
+from founder_gym.cli import data_commands, vlm_commands
 
 PIPED_WIDTH = 160
 
@@ -49,6 +51,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_demo)
 
     data_commands.add_commands(sub)
+    vlm_commands.add_commands(sub)
     return parser
 
 
@@ -61,7 +64,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     try:
         return args.func(args, console)
-    except (DatasetError, ValueError, KeyError, FileNotFoundError) as error:
+    except (DatasetError, ValueError, KeyError, FileNotFoundError, ImportError) as error:
         console.print(f"[red]error:[/red] {error}")
         return 2
 

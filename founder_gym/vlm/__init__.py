@@ -6,19 +6,23 @@ from typing import Any
 
 from founder_gym.vlm.base import VideoLanguageModel
 
-BACKENDS = ("xclip", "clip", "internvideo2")
+BACKENDS = ("mini", "xclip", "clip", "internvideo2")
 
 
 def load_vlm(name: str, **kwargs: Any) -> VideoLanguageModel:
     """Load a VLM backend by name.
 
     Args:
-        name: ``"xclip"``, ``"clip"`` or ``"internvideo2"``.
-        **kwargs: the backend's arguments (``model_id_or_path``, ``device``, ...).
+        name: ``"mini"`` (the embedded default), ``"xclip"``, ``"clip"`` or ``"internvideo2"``.
+        **kwargs: the backend's arguments (``weights``, ``model_id_or_path``, ``device``, ...).
 
     Raises:
         ValueError: unknown backend.
     """
+    if name == "mini":
+        from founder_gym.vlm.mini import MiniVLM
+
+        return MiniVLM(**kwargs)
     if name == "xclip":
         from founder_gym.vlm.hf_backends import XClipVLM
 

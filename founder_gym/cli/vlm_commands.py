@@ -1,0 +1,95 @@
+"""CLI commands of the VLM stage: ``embed`` and ``vlm train|align``."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from rich.console import Console
+
+
+def _vlm_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--vlm", default="mini", help="mini (default), xclip, clip or internvideo2")
+    p.add_argument(
+        "--model",
+        help="weights file (mini), model id or directory (xclip, clip), or checkpoint (internvideo2)",
+    )
+    p.add_argument("--config", help="internvideo2: the model's config file")
+    p.add_argument("--offline", action="store_true", help="xclip/clip: never download")
+
+
+def vlm_from_args(args: argparse.Namespace) -> Any:
+    """The VLM the ``--vlm``/``--model`` arguments name."""
+    from founder_gym.vlm import load_vlm
+
+    kwargs: dict[str, Any] = {}
+    if args.vlm == "mini" and args.model:
+        kwargs["weights"] = args.model
+    elif args.vlm in ("xclip", "clip"):
+        if args.model:
+            kwargs["model_id_or_path"] = args.model
+        kwargs["local_files_only"] = args.offline
+    elif args.vlm == "internvideo2":
+        kwargs.update(checkpoint=args.model, config=args.config)
+    return load_vlm(args.vlm, **kwargs)
+
+
+def add_commands(sub: argparse._SubParsersAction) -> None:
+    """Register the VLM commands on the ``founder-gym`` parser."""
+    p = sub.add_parser("embed", help="embed every step's 8-frame clip of a dataset (cached)")
+    p.add_argument("dataset")
+    _vlm_arguments(p)
+    p.set_defaults(func=_embed)
+
+    p = sub.add_parser("vlm", help="train the embedded mini VLM or an aligner")
+    vsub = p.add_subparsers(dest="vlm_command", required=True)
+    q = vsub.add_parser("train", help="train the mini VLM on captioned clips of datasets")
+    q.add_argument("datasets", nargs="+")
+    q.add_argument("--out", required=True, help="safetensors file")
+    q.add_argument("--steps", type=int, default=3000)
+    q.add_argument("--batch-size", type=int, default=64)
+    q.add_argument("--seed", type=int, default=0)
+    q.set_defaults(func=_train)
+    q = vsub.add_parser(
+        "align", help="train the text-to-video aligner on a dataset's cached clip embeddings"
+    )
+    q.add_argument("datasets", nargs="+")
+    _vlm_arguments(q)
+    q.add_argument("--out", required=True, help="safetensors file")
+    q.add_argument("--steps", type=int, default=2000)
+    q.set_defaults(func=_align)
+
+
+def _embed(args: argparse.Namespace, console: Console) -> int:
+    from founder_gym.vlm.embed import embed_dataset
+
+    out, done = embed_dataset(args.dataset, vlm_from_args(args))
+    console.print(f"embedded {done} episodes into {out}")
+    return 0
+
+
+def _train(args: argparse.Namespace, console: Console) -> int:
+    from founder_gym.data.dataset import OfflineDataset
+    from founder_gym.vlm.train_mini import MiniTrainConfig, train_mini
+
+    config = MiniTrainConfig(steps=args.steps, batch_size=args.batch_size, seed=args.seed)
+    path = train_mini([OfflineDataset(d) for d in args.datasets], args.out, config=config)
+    console.print(f"wrote {path}")
+    return 0
+
+
+def _align(args: argparse.Namespace, console: Console) -> int:
+    import torch
+
+    from founder_gym.vlm.aligner import AlignerConfig, save_aligner, train_aligner
+    from founder_gym.vlm.embed import embed_dataset, load_embeddings
+
+    vlm = vlm_from_args(args)
+    chunks = []
+    for dataset in args.datasets:
+        embed_dataset(dataset, vlm)
+        chunks += load_embeddings(dataset, vlm.identity)
+    model = train_aligner(torch.cat(chunks), AlignerConfig(steps=args.steps))
+    console.print(f"wrote {save_aligner(model, Path(args.out), vlm.identity)}")
+    return 0
