@@ -51,6 +51,17 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--batch-size", type=int, default=64)
     q.add_argument("--seed", type=int, default=0)
     q.set_defaults(func=_train)
+    q = vsub.add_parser("eval", help="retrieval and zero-shot task classification on datasets")
+    q.add_argument("datasets", nargs="+")
+    _vlm_arguments(q)
+    q.add_argument("--aligner", help="aligner safetensors to pass the prompts through")
+    q.add_argument(
+        "--clips", type=int, default=256, help="held-out clips per dataset for retrieval"
+    )
+    q.add_argument(
+        "--per-task", type=int, default=32, help="expert clips per task for classification"
+    )
+    q.set_defaults(func=_eval)
     q = vsub.add_parser(
         "align", help="train the text-to-video aligner on a dataset's cached clip embeddings"
     )
@@ -76,6 +87,41 @@ def _train(args: argparse.Namespace, console: Console) -> int:
     config = MiniTrainConfig(steps=args.steps, batch_size=args.batch_size, seed=args.seed)
     path = train_mini([OfflineDataset(d) for d in args.datasets], args.out, config=config)
     console.print(f"wrote {path}")
+    return 0
+
+
+def _eval(args: argparse.Namespace, console: Console) -> int:
+    from rich.table import Table
+
+    from founder_gym.data.dataset import OfflineDataset
+    from founder_gym.vlm.aligner import load_aligner
+    from founder_gym.vlm.evaluate import retrieval, zero_shot
+
+    vlm = vlm_from_args(args)
+    aligner = load_aligner(args.aligner, vlm.identity) if args.aligner else None
+    ret = Table(title=f"text-to-video retrieval, held-out clips ({vlm.identity})")
+    shot = Table(title="zero-shot task classification of expert clips")
+    for name in ("domain", "queries", "recall@1", "recall@5"):
+        ret.add_column(name, justify="left" if name == "domain" else "right")
+    for name in ("domain", "clips", "paper prompts", "paraphrases", "per task (paper prompts)"):
+        shot.add_column(
+            name, justify="left" if name in ("domain", "per task (paper prompts)") else "right"
+        )
+    for path in args.datasets:
+        data = OfflineDataset(path)
+        r = retrieval(vlm, data, clips=args.clips)
+        ret.add_row(r.domain, str(r.queries), f"{r.recall_at_1:.2f}", f"{r.recall_at_5:.2f}")
+        try:
+            z = zero_shot(vlm, data, per_task=args.per_task, aligner=aligner)
+        except ValueError as error:
+            console.print(f"[yellow]{error}[/yellow]")
+            continue
+        tasks = ", ".join(f"{t}: {a:.2f}" for t, a in z.per_task.items())
+        shot.add_row(
+            z.domain, str(z.clips), f"{z.accuracy_paper:.2f}", f"{z.accuracy_paraphrase:.2f}", tasks
+        )
+    console.print(ret)
+    console.print(shot)
     return 0
 
 

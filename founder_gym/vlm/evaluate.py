@@ -1,0 +1,153 @@
+"""``founder-gym vlm eval``: how well a VLM grounds language in the project's domains.
+
+- Retrieval: held-out clips with their captions; for each distinct caption, are clips with
+  that caption among the top 1 / top 5 clips by similarity (recall@1, recall@5)?
+- Zero-shot task classification: clips from the late part of each expert run of a domain
+  (the expert is best there) are ranked against the domain's task prompts, the paper's
+  and our paraphrases; accuracy = the clip's own task ranks first.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from founder_gym.data.dataset import OfflineDataset
+from founder_gym.tasks import tasks_of_domain
+from founder_gym.vlm.base import VideoLanguageModel
+from founder_gym.vlm.train_mini import CaptionedClips
+
+LATE_FRACTION = 0.3  # the last 30% of an expert run's episodes
+
+PARAPHRASES: dict[str, str] = {
+    "cheetah-stand": "the robot balances upright on its back leg",
+    "cheetah-run": "the robot sprints forward quickly",
+    "cheetah-flip": "the robot spins around head over heels",
+    "walker-stand": "a biped stays upright without moving",
+    "walker-walk": "a biped strolls forward",
+    "walker-run": "a biped dashes ahead",
+    "walker-flip": "a biped somersaults",
+    "stickman-stand": "a stick figure stays on its feet",
+    "stickman-walk": "a stick figure strolls forward",
+    "stickman-run": "a stick figure dashes ahead",
+    "stickman-flip": "a stick figure somersaults",
+    "quadruped-stand": "a four-legged robot stays upright",
+    "quadruped-walk": "a four-legged robot strolls forward",
+    "quadruped-run": "a four-legged robot dashes ahead",
+    "kitchen-light": "the lamp switch gets turned on",
+    "kitchen-slide": "the upper sliding door is pushed aside",
+    "kitchen-microwave": "the microwave gets opened",
+    "kitchen-burner": "a stove knob is twisted",
+    "kitchen-kettle": "the kettle is shoved forward",
+    "crafter-hunt-cow": "the player kills a cow for food",
+    "crafter-chop-trees": "the player cuts down trees",
+    "crafter-drink-water": "the player drinks from a lake",
+    "crafter-collect-sapling": "the player picks up a young plant",
+    "crafter-place-table": "the player builds a workbench",
+    "crafter-defeat-zombie": "the player fights off a zombie",
+    "reach-top-left": "go to the upper left corner",
+    "reach-top-right": "go to the upper right corner",
+    "reach-bottom-left": "go to the lower left corner",
+    "reach-bottom-right": "go to the lower right corner",
+    "reach-center": "go to the middle",
+}
+
+
+@dataclass
+class RetrievalResult:
+    """Text-to-video retrieval on held-out clips of one domain."""
+
+    domain: str
+    queries: int
+    recall_at_1: float
+    recall_at_5: float
+
+
+@dataclass
+class ZeroShotResult:
+    """Zero-shot task classification of expert clips of one domain."""
+
+    domain: str
+    clips: int
+    accuracy_paper: float
+    accuracy_paraphrase: float
+    per_task: dict[str, float]
+
+
+def retrieval(
+    vlm: VideoLanguageModel, dataset: OfflineDataset, clips: int = 256, seed: int = 0
+) -> RetrievalResult:
+    """Recall@1/@5 of caption -> clip retrieval on held-out episodes."""
+    frames, captions = CaptionedClips([dataset], vlm.frames_per_clip, "holdout", 10, seed).sample(
+        clips
+    )
+    video = vlm.embed_video(frames.numpy())
+    unique = list(dict.fromkeys(captions))
+    text = vlm.embed_text(unique)
+    labels = np.array([unique.index(c) for c in captions])
+    order = torch.argsort(text @ video.T, dim=1, descending=True).numpy()
+    hits1 = [labels[order[q, 0]] == q for q in range(len(unique))]
+    hits5 = [np.any(labels[order[q, :5]] == q) for q in range(len(unique))]
+    return RetrievalResult(
+        dataset.domain, len(unique), float(np.mean(hits1)), float(np.mean(hits5))
+    )
+
+
+def _expert_clips(
+    dataset: OfflineDataset, frames: int, per_task: int, rng: np.random.Generator
+) -> dict[str, np.ndarray]:
+    by_task: dict[str, list[int]] = {}
+    for i in range(len(dataset)):
+        source = dataset.source(i)
+        if source.get("policy") == "expert":
+            by_task.setdefault(source["task"], []).append(i)
+    out = {}
+    for task, episodes in by_task.items():
+        late = episodes[int(len(episodes) * (1 - LATE_FRACTION)) :] or episodes
+        clips = []
+        for _ in range(per_task):
+            e = late[int(rng.integers(len(late)))]
+            start = int(rng.integers(0, dataset.lengths[e] + 2 - frames))
+            clips.append(np.asarray(dataset.images(e)[start : start + frames]))
+        out[task] = np.stack(clips)
+    return out
+
+
+def zero_shot(
+    vlm: VideoLanguageModel,
+    dataset: OfflineDataset,
+    per_task: int = 32,
+    seed: int = 0,
+    aligner: torch.nn.Module | None = None,
+) -> ZeroShotResult:
+    """Classify expert clips of each task against the domain's task prompts."""
+    rng = np.random.default_rng(seed)
+    clips = _expert_clips(dataset, vlm.frames_per_clip, per_task, rng)
+    if not clips:
+        raise ValueError(f"{dataset.root}: no expert episodes to classify")
+    tasks = [t.name for t in tasks_of_domain(dataset.domain)]
+
+    def prompts_embedding(texts: Sequence[str]) -> torch.Tensor:
+        text = vlm.embed_text(list(texts))
+        if aligner is not None:
+            with torch.no_grad():
+                text = aligner(text)
+        return text
+
+    paper = prompts_embedding([t.prompt for t in tasks_of_domain(dataset.domain)])
+    para = prompts_embedding([PARAPHRASES[t] for t in tasks])
+    correct_paper, correct_para, per_task_acc, total = 0, 0, {}, 0
+    for task, frames in clips.items():
+        video = vlm.embed_video(frames)
+        truth = tasks.index(task)
+        hits = (video @ paper.T).argmax(1) == truth
+        correct_paper += int(hits.sum())
+        correct_para += int(((video @ para.T).argmax(1) == truth).sum())
+        per_task_acc[task] = float(hits.float().mean())
+        total += len(frames)
+    return ZeroShotResult(
+        dataset.domain, total, correct_paper / total, correct_para / total, per_task_acc
+    )
