@@ -8,8 +8,7 @@ from founder_gym.data.collect import collect
 from founder_gym.data.recipes import Part
 from founder_gym.vlm import load_vlm
 from founder_gym.vlm.embed import clip_indices, embed_dataset, load_embeddings
-
-from .vlm_fixtures import save_tiny_clip
+from founder_gym.vlm.tiny_models import save_tiny_clip
 
 
 def test_clip_indices_pad_with_the_first_frame():

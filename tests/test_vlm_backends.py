@@ -8,8 +8,7 @@ import torch.nn.functional as F
 from founder_gym.vlm import load_vlm
 from founder_gym.vlm.aligner import AlignerConfig, load_aligner, save_aligner, train_aligner
 from founder_gym.vlm.preprocess import IMAGENET_MEAN, IMAGENET_STD, frames_to_model_input
-
-from .vlm_fixtures import save_tiny_clip, save_tiny_xclip
+from founder_gym.vlm.tiny_models import save_tiny_clip, save_tiny_xclip
 
 
 @pytest.fixture(scope="module")

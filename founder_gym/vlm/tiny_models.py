@@ -1,4 +1,5 @@
-"""Tiny randomly initialised Hugging Face models, saved to disk, for the backend tests."""
+"""Tiny randomly initialised Hugging Face models saved to disk: they exercise the real
+loading code of the X-CLIP and CLIP backends in tests and benchmarks, offline."""
 
 from __future__ import annotations
 
