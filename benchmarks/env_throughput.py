@@ -40,17 +40,22 @@ ACTION_REPEAT = 2
 IMAGE_SIZE = 64
 
 
-def env_rate(env_id: str, steps: int, pixels: bool, **kwargs: Any) -> float:
-    """Agent steps/s of ``gymnasium.make(env_id)``, resets included."""
-    env = gym.make(env_id, pixels=pixels, **kwargs)
-    env.reset(seed=0)
+def random_steps_rate(env: gym.Env, steps: int) -> float:
+    """Random-action agent steps/s of a reset env, resets included."""
     env.action_space.seed(0)
     start = time.perf_counter()
     for _ in range(steps):
         _, _, terminated, truncated, _ = env.step(env.action_space.sample())
         if terminated or truncated:
             env.reset()
-    rate = steps / (time.perf_counter() - start)
+    return steps / (time.perf_counter() - start)
+
+
+def env_rate(env_id: str, steps: int, pixels: bool, **kwargs: Any) -> float:
+    """Agent steps/s of ``gymnasium.make(env_id)``, resets included."""
+    env = gym.make(env_id, pixels=pixels, **kwargs)
+    env.reset(seed=0)
+    rate = random_steps_rate(env, steps)
     env.close()
     return rate
 
@@ -84,13 +89,7 @@ def crafter_rates(env_id: str, steps: int) -> tuple[float, float]:
     """Random-policy steps/s including resets, and seconds per reset."""
     env = gym.make(env_id)
     env.reset(seed=0)  # the first reset compiles numba code: not timed
-    env.action_space.seed(0)
-    start = time.perf_counter()
-    for _ in range(steps):
-        _, _, terminated, truncated, _ = env.step(env.action_space.sample())
-        if terminated or truncated:
-            env.reset()
-    rate = steps / (time.perf_counter() - start)
+    rate = random_steps_rate(env, steps)
     start = time.perf_counter()
     for _ in range(5):
         env.reset()
