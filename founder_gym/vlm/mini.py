@@ -47,7 +47,7 @@ class MiniConfig:
     dim: int = 256
     frames: int = 8
     image_size: int = 64
-    channels: tuple[int, ...] = (32, 64, 128, 256)
+    channels: tuple[int, ...] = (16, 32, 64, 128)
     temporal_heads: int = 4
     init_temperature: float = 0.07
 
