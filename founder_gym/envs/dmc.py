@@ -119,7 +119,7 @@ class DMCEnv(PromptEnv):
 
     def _image(self) -> np.ndarray:
         if self._camera is None:
-            return np.zeros(self.observation_space["image"].shape, np.uint8)
+            return self._blank_image()
         return self._camera.render()
 
     def _state(self) -> np.ndarray:

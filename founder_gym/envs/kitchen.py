@@ -200,7 +200,7 @@ class KitchenEnv(PromptEnv):
 
     def _image(self) -> np.ndarray:
         if self._renderer is None:
-            return np.zeros(self.observation_space["image"].shape, np.uint8)
+            return self._blank_image()
         return self._renderer.render(self.data)
 
     def _state(self) -> np.ndarray:

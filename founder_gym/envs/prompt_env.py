@@ -94,6 +94,10 @@ class PromptEnv(gym.Env):
         """Privileged features, float32 ``(D,)``."""
         raise NotImplementedError
 
+    def _blank_image(self) -> np.ndarray:
+        """The all-zero ``image`` of envs made with ``pixels=False``."""
+        return np.zeros(self.observation_space["image"].shape, np.uint8)
+
     # -- gymnasium API --------------------------------------------------------------------
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
