@@ -7,6 +7,8 @@ Subcommands:
     dataset   info, view or import-genrl a dataset
     embed     cache the VLM clip embeddings of every dataset step
     vlm       train the mini VLM or a text-to-video aligner
+    pretrain  pretrain the world model (``pretrain wm``)
+    encode    store a world model's posterior states of a dataset
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from pathlib import Path
 
 from rich.console import Console
 
-from founder_gym.cli import data_commands, vlm_commands
+from founder_gym.cli import data_commands, vlm_commands, wm_commands
 
 PIPED_WIDTH = 160
 
@@ -52,6 +54,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     data_commands.add_commands(sub)
     vlm_commands.add_commands(sub)
+    wm_commands.add_commands(sub)
     return parser
 
 
@@ -64,7 +67,15 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     try:
         return args.func(args, console)
-    except (DatasetError, ValueError, KeyError, FileNotFoundError, ImportError) as error:
+    except (
+        DatasetError,
+        ValueError,
+        KeyError,
+        FileNotFoundError,
+        FileExistsError,
+        FloatingPointError,
+        ImportError,
+    ) as error:
         console.print(f"[red]error:[/red] {error}")
         return 2
 

@@ -187,6 +187,13 @@ class OfflineDataset:
         """What produced episode ``index`` (policy, task)."""
         return self.episode_meta[index].get("source", {})
 
+    def episode_fingerprint(self, index: int) -> str:
+        """A string that changes when episode ``index``'s file changes (length, size, mtime):
+        caches derived from the episode (embeddings, encoded states) compare it."""
+        path = self.data / str(index) / EPISODE_FILE
+        stat = path.stat()
+        return f"{int(self.lengths[index])}:{stat.st_size}:{stat.st_mtime_ns}"
+
     def disk_bytes(self) -> int:
         """Size of the dataset's files."""
         return sum(p.stat().st_size for p in self.data.rglob("*") if p.is_file())

@@ -26,8 +26,12 @@ class SequenceSampler:
         dataset: the dataset.
         batch_size: ``B``.
         seq_len: ``T``.
-        seed: seed of the window choice (same seed, same batches).
+        seed: seed of the window choice (same seed, same batches). Batch ``k`` is drawn from
+            its own generator seeded by ``(seed, k)``, so a sampler made with
+            ``start_batch=k`` continues a stream exactly (resumed training).
         prefetch: batches prepared ahead in a background thread (0: none).
+        start_batch: index of the first batch this sampler yields.
+        episodes: sample only from these episode indices (default: all).
 
     Raises:
         ValueError: bad sizes, or no episode holds ``T`` steps.
@@ -40,15 +44,26 @@ class SequenceSampler:
         seq_len: int,
         seed: int = 0,
         prefetch: int = 0,
+        start_batch: int = 0,
+        episodes: np.ndarray | list[int] | None = None,
     ) -> None:
         if batch_size < 1 or seq_len < 1:
             raise ValueError(f"batch_size and seq_len must be >= 1, got {batch_size}, {seq_len}")
-        if prefetch < 0:
-            raise ValueError(f"prefetch must be >= 0, got {prefetch}")
+        if prefetch < 0 or start_batch < 0:
+            raise ValueError(
+                f"prefetch and start_batch must be >= 0, got {prefetch}, {start_batch}"
+            )
         self.dataset = dataset
         self.batch_size = batch_size
         self.seq_len = seq_len
         windows = np.maximum(dataset.lengths + 2 - seq_len, 0)
+        if episodes is not None:
+            chosen = np.asarray(episodes, np.int64)
+            if chosen.size and (chosen.min() < 0 or chosen.max() >= len(windows)):
+                raise ValueError(f"episode indices outside 0..{len(windows) - 1}")
+            mask = np.zeros(len(windows), bool)
+            mask[chosen] = True
+            windows = np.where(mask, windows, 0)
         if windows.sum() == 0:
             longest = int(dataset.lengths.max(initial=-1)) + 1
             raise ValueError(
@@ -56,7 +71,8 @@ class SequenceSampler:
             )
         self._windows = windows
         self._cumulative = np.cumsum(windows)
-        self._rng = np.random.default_rng(seed)
+        self._seed = seed
+        self._next = start_batch
         self._prefetch = prefetch
         self._queue: queue.Queue | None = None
         self._thread: threading.Thread | None = None
@@ -68,7 +84,9 @@ class SequenceSampler:
         return int(self._cumulative[-1])
 
     def _draw(self) -> tuple[np.ndarray, np.ndarray]:
-        flat = self._rng.integers(0, self.num_windows, self.batch_size)
+        rng = np.random.default_rng((self._seed, self._next))
+        self._next += 1
+        flat = rng.integers(0, self.num_windows, self.batch_size)
         episodes = np.searchsorted(self._cumulative, flat, side="right")
         starts = flat - (self._cumulative[episodes] - self._windows[episodes])
         return episodes, starts

@@ -18,7 +18,7 @@ from safetensors.torch import load_file, save_file
 from tqdm import tqdm
 
 from founder_gym.data.dataset import OfflineDataset
-from founder_gym.data.storage import DATA_DIR, EPISODE_FILE, atomic_write_json
+from founder_gym.data.storage import DATA_DIR, atomic_write_json
 from founder_gym.vlm.base import VideoLanguageModel
 
 EMBEDDINGS_DIR = "embeddings"
@@ -31,9 +31,7 @@ def clip_indices(steps: int, frames: int) -> np.ndarray:
 
 
 def _fingerprint(dataset: OfflineDataset, index: int) -> str:
-    path = dataset.data / str(index) / EPISODE_FILE
-    stat = path.stat()
-    return f"{int(dataset.lengths[index])}:{stat.st_size}:{stat.st_mtime_ns}"
+    return dataset.episode_fingerprint(index)
 
 
 def cache_dir(root: str | Path, identity: str) -> Path:

@@ -1,0 +1,142 @@
+"""Posterior states of every dataset step: ``founder-gym encode RUN --dataset DIR``.
+
+The mapping and distance stages train on these. For each episode the world model observes
+the whole episode (in chunks of ``chunk`` steps, carrying the state) and stores::
+
+    RUN/encoded/{dataset name}/{episode}.safetensors
+        deter  float32 (N + 1, deter)            h_t
+        probs  float16 (N + 1, stoch, classes)   posterior class probabilities of s_t
+    RUN/encoded/{dataset name}/manifest.json     weights hash, per-episode fingerprints
+
+The stochastic input of the next step is a sample from a generator seeded per episode, so
+encoding is reproducible. An episode is encoded again when its file or the weights change.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import torch
+from safetensors.torch import load_file, save_file
+from tqdm import tqdm
+
+from founder_gym.data.dataset import OfflineDataset
+from founder_gym.data.storage import atomic_write_json
+from founder_gym.worldmodel.checkpoint import load_world_model, weights_hash
+from founder_gym.worldmodel.rssm import State
+
+ENCODED_DIR = "encoded"
+MANIFEST = "manifest.json"
+
+
+def encoded_dir(run: str | Path, dataset: OfflineDataset) -> Path:
+    """Where a run's encodings of ``dataset`` live."""
+    return Path(run) / ENCODED_DIR / dataset.root.resolve().name
+
+
+@torch.no_grad()
+def encode_episode(
+    model: torch.nn.Module, dataset: OfflineDataset, index: int, chunk: int = 256, seed: int = 0
+) -> dict[str, torch.Tensor]:
+    """``deter`` ``(N + 1, deter)`` and ``probs`` ``(N + 1, stoch, classes)`` of one episode."""
+    steps = dataset.steps(index)
+    images = torch.from_numpy(np.array(steps["image"]))[None]
+    actions = torch.from_numpy(steps["action"])[None]
+    is_first = torch.from_numpy(steps["is_first"])[None]
+    if images.shape[-2] != model.config.image_size:
+        raise ValueError(
+            f"{dataset.root}: images are {images.shape[-2]} pixels, the world model's "
+            f"{model.config.image_size}"
+        )
+    state: State | None = None
+    deter, probs = [], []
+    with torch.random.fork_rng():
+        torch.manual_seed(seed * 1_000_003 + index)
+        for start in range(0, images.shape[1], chunk):
+            window = slice(start, start + chunk)
+            post, _ = model.observe(
+                images[:, window], actions[:, window], is_first[:, window], state
+            )
+            state = post.index(slice(None), -1)
+            deter.append(post.deter[0])
+            probs.append(post.probs[0])
+    return {"deter": torch.cat(deter).float(), "probs": torch.cat(probs).to(torch.float16)}
+
+
+def encode_dataset(
+    run: str | Path, dataset: OfflineDataset | str | Path, progress: bool = True
+) -> tuple[Path, int]:
+    """Encode every episode of ``dataset`` that is missing or outdated.
+
+    Returns:
+        The output directory and the number of episodes encoded by this call.
+
+    Raises:
+        CheckpointError: ``run`` has no trained world model.
+        DatasetError: the dataset's domain or action size is not the run's.
+    """
+    data = dataset if isinstance(dataset, OfflineDataset) else OfflineDataset(dataset)
+    model = load_world_model(run)
+    config = json.loads((Path(run) / "config.json").read_text())
+    data.check_compatible(config["dataset"]["domain"], model.config.image_size, model.action_dim)
+    torch.set_grad_enabled(False)
+    weights = weights_hash(run)
+    out = encoded_dir(run, data)
+    out.mkdir(parents=True, exist_ok=True)
+    manifest_path = out / MANIFEST
+    manifest = json.loads(manifest_path.read_text()) if manifest_path.exists() else {}
+    episodes = manifest.get("episodes", {}) if manifest.get("weights") == weights else {}
+    todo = [i for i in range(len(data)) if episodes.get(str(i)) != data.episode_fingerprint(i)]
+    bar = tqdm(
+        total=int(sum(data.lengths[i] + 1 for i in todo)),
+        desc=f"encode {data.root.name}",
+        unit="step",
+        disable=not progress,
+    )
+    for i in todo:
+        save_file(encode_episode(model, data, i), str(out / f"{i}.safetensors"))
+        episodes[str(i)] = data.episode_fingerprint(i)
+        atomic_write_json(
+            manifest_path,
+            {"weights": weights, "dataset": str(data.root.resolve()), "episodes": episodes},
+        )
+        bar.update(int(data.lengths[i]) + 1)
+    bar.close()
+    torch.set_grad_enabled(True)
+    return out, len(todo)
+
+
+def load_encoded(
+    run: str | Path, dataset: OfflineDataset | str | Path
+) -> list[dict[str, torch.Tensor]]:
+    """The stored states of every episode: ``deter`` float32 ``(N + 1, deter)`` and ``probs``
+    float32 ``(N + 1, stoch, classes)``.
+
+    Raises:
+        FileNotFoundError: nothing encoded, or encodings outdated (dataset or weights changed).
+    """
+    data = dataset if isinstance(dataset, OfflineDataset) else OfflineDataset(dataset)
+    out = encoded_dir(run, data)
+    manifest_path = out / MANIFEST
+    hint = f"run `founder-gym encode {run} --dataset {data.root}`"
+    if not manifest_path.exists():
+        raise FileNotFoundError(f"{data.root} is not encoded by {run}; {hint}")
+    manifest = json.loads(manifest_path.read_text())
+    if manifest.get("weights") != weights_hash(run):
+        raise FileNotFoundError(f"encodings in {out} are from other weights; {hint}")
+    stale = [
+        i
+        for i in range(len(data))
+        if manifest["episodes"].get(str(i)) != data.episode_fingerprint(i)
+    ]
+    if stale:
+        raise FileNotFoundError(
+            f"encodings in {out} are out of date for {len(stale)} episodes (first: {stale[0]}); {hint}"
+        )
+    result = []
+    for i in range(len(data)):
+        tensors = load_file(str(out / f"{i}.safetensors"))
+        result.append({"deter": tensors["deter"], "probs": tensors["probs"].float()})
+    return result

@@ -1,0 +1,219 @@
+"""DreamerV3's recurrent state-space model (RSSM).
+
+A state ``z_t = (h_t, s_t)``: ``h_t`` the deterministic GRU state ``(..., deter)``, ``s_t``
+``stoch`` one-hot categorical variables of ``classes`` classes, flat ``(..., stoch * classes)``.
+
+- prior (dynamics) ``p(s_t | h_t)``, ``h_t = GRU(h_{t-1}, s_{t-1}, a_{t-1})``;
+- posterior (representation) ``q(s_t | h_t, embed(o_t))``: it sees ``h_t``, as in DreamerV3
+  (not GenRL), so ``z_t`` carries history.
+
+Probabilities mix in ``unimix`` of the uniform distribution; samples are one-hot with
+straight-through gradients.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from founder_gym.worldmodel.config import WorldModelConfig
+
+
+@dataclass
+class State:
+    """RSSM state tensors, any leading shape ``L``.
+
+    Attributes:
+        deter: ``(*L, deter)``.
+        stoch: ``(*L, stoch * classes)`` one-hot sample (flat).
+        logits: ``(*L, stoch, classes)`` log-probabilities the sample came from.
+    """
+
+    deter: torch.Tensor
+    stoch: torch.Tensor
+    logits: torch.Tensor
+
+    @property
+    def feat(self) -> torch.Tensor:
+        """``concat(h, s)``, ``(*L, deter + stoch * classes)``."""
+        return torch.cat([self.deter, self.stoch], -1)
+
+    @property
+    def probs(self) -> torch.Tensor:
+        """Class probabilities ``(*L, stoch, classes)``."""
+        return self.logits.exp()
+
+    def index(self, *idx: object) -> State:
+        """The state at ``idx`` of the leading dimensions."""
+        return State(self.deter[idx], self.stoch[idx], self.logits[idx])
+
+    def detach(self) -> State:
+        return State(self.deter.detach(), self.stoch.detach(), self.logits.detach())
+
+    def reshape(self, *lead: int) -> State:
+        """The same states with leading shape ``lead``."""
+        return State(
+            self.deter.reshape(*lead, self.deter.shape[-1]),
+            self.stoch.reshape(*lead, self.stoch.shape[-1]),
+            self.logits.reshape(*lead, *self.logits.shape[-2:]),
+        )
+
+    @staticmethod
+    def stack(states: list[State], dim: int = 1) -> State:
+        return State(
+            torch.stack([s.deter for s in states], dim),
+            torch.stack([s.stoch for s in states], dim),
+            torch.stack([s.logits for s in states], dim),
+        )
+
+
+class LayerNormGRU(nn.Module):
+    """DreamerV3's GRU cell: one Linear over ``concat(x, h)``, LayerNorm, update bias -1."""
+
+    def __init__(self, inp: int, size: int) -> None:
+        super().__init__()
+        self.linear = nn.Linear(inp + size, 3 * size, bias=False)
+        self.norm = nn.LayerNorm(3 * size, eps=1e-3)
+
+    def forward(self, x: torch.Tensor, h: torch.Tensor) -> torch.Tensor:
+        parts = self.norm(self.linear(torch.cat([x, h], -1)))
+        reset, cand, update = parts.chunk(3, -1)
+        reset = torch.sigmoid(reset)
+        cand = torch.tanh(reset * cand)
+        update = torch.sigmoid(update - 1.0)
+        return update * cand + (1 - update) * h
+
+
+class RSSM(nn.Module):
+    """Prior and posterior steps and their scans over time."""
+
+    def __init__(self, config: WorldModelConfig, action_dim: int, embed_size: int) -> None:
+        super().__init__()
+        c = config
+        self.config = c
+        self.action_dim = action_dim
+        self.img_in = nn.Sequential(
+            nn.Linear(c.stoch_size + action_dim, c.hidden, bias=False),
+            nn.LayerNorm(c.hidden, eps=1e-3),
+            nn.SiLU(),
+        )
+        self.gru = LayerNormGRU(c.hidden, c.deter)
+        self.prior_out = nn.Sequential(
+            nn.Linear(c.deter, c.hidden, bias=False),
+            nn.LayerNorm(c.hidden, eps=1e-3),
+            nn.SiLU(),
+            nn.Linear(c.hidden, c.stoch_size),
+        )
+        self.post_out = nn.Sequential(
+            nn.Linear(c.deter + embed_size, c.hidden, bias=False),
+            nn.LayerNorm(c.hidden, eps=1e-3),
+            nn.SiLU(),
+            nn.Linear(c.hidden, c.stoch_size),
+        )
+
+    def initial(self, batch: int, device: torch.device | None = None) -> State:
+        """The zero state of ``batch`` sequences (what ``is_first`` resets to)."""
+        c = self.config
+        deter = torch.zeros(batch, c.deter, device=device)
+        stoch = torch.zeros(batch, c.stoch_size, device=device)
+        logits = torch.full((batch, c.stoch, c.classes), -float(c.classes), device=device)
+        return State(deter, stoch, logits.log_softmax(-1))
+
+    def _logits(self, raw: torch.Tensor) -> torch.Tensor:
+        c = self.config
+        probs = raw.reshape(*raw.shape[:-1], c.stoch, c.classes).float().softmax(-1)
+        if c.unimix > 0:
+            probs = (1 - c.unimix) * probs + c.unimix / c.classes
+        return probs.log()
+
+    def _sample(self, logits: torch.Tensor, sample: bool) -> torch.Tensor:
+        probs = logits.exp()
+        if sample:
+            flat = probs.reshape(-1, probs.shape[-1])
+            index = torch.multinomial(flat, 1).reshape(probs.shape[:-1])
+        else:
+            index = probs.argmax(-1)
+        onehot = F.one_hot(index, probs.shape[-1]).to(probs.dtype)
+        onehot = onehot + probs - probs.detach()  # straight-through
+        return onehot.reshape(*onehot.shape[:-2], -1)
+
+    def img_step(self, prev: State, action: torch.Tensor, sample: bool = True) -> State:
+        """Prior step: ``(B,)`` state and ``(B, A)`` action -> the next ``(B,)`` prior state."""
+        x = self.img_in(torch.cat([prev.stoch, action], -1))
+        deter = self.gru(x, prev.deter)
+        logits = self._logits(self.prior_out(deter))
+        return State(deter, self._sample(logits, sample), logits)
+
+    def obs_step(
+        self,
+        prev: State,
+        action: torch.Tensor,
+        embed: torch.Tensor,
+        is_first: torch.Tensor,
+        sample: bool = True,
+    ) -> tuple[State, State]:
+        """Posterior step. ``action`` ``(B, A)`` is ``a_{t-1}``, ``embed`` ``(B, E)``,
+        ``is_first`` bool ``(B,)`` resets the state and action first. Returns (posterior,
+        prior) at ``t``."""
+        keep = (~is_first).float().unsqueeze(-1)
+        init = self.initial(len(is_first), embed.device)
+        prev = State(
+            prev.deter * keep + init.deter * (1 - keep),
+            prev.stoch * keep + init.stoch * (1 - keep),
+            prev.logits,
+        )
+        prior = self.img_step(prev, action * keep, sample)
+        logits = self._logits(self.post_out(torch.cat([prior.deter, embed], -1)))
+        post = State(prior.deter, self._sample(logits, sample), logits)
+        return post, prior
+
+    def observe(
+        self,
+        embed: torch.Tensor,
+        actions: torch.Tensor,
+        is_first: torch.Tensor,
+        start: State | None = None,
+        sample: bool = True,
+    ) -> tuple[State, State]:
+        """Scan the posterior over ``(B, T, E)`` embeddings, ``(B, T, A)`` actions (``a_{t-1}``
+        at ``t``) and ``(B, T)`` ``is_first``. Returns (posterior, prior) states ``(B, T)``."""
+        state = start if start is not None else self.initial(embed.shape[0], embed.device)
+        posts, priors = [], []
+        for t in range(embed.shape[1]):
+            state, prior = self.obs_step(state, actions[:, t], embed[:, t], is_first[:, t], sample)
+            posts.append(state)
+            priors.append(prior)
+        return State.stack(posts), State.stack(priors)
+
+    def imagine_actions(self, start: State, actions: torch.Tensor, sample: bool = True) -> State:
+        """Prior states ``(B, H)`` after taking ``(B, H, A)`` actions from ``(B,)`` ``start``."""
+        state, states = start, []
+        for t in range(actions.shape[1]):
+            state = self.img_step(state, actions[:, t], sample)
+            states.append(state)
+        return State.stack(states)
+
+    def kl_loss(self, post: State, prior: State) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+        """DreamerV3's balanced KL with free bits. Returns the ``(B, T)`` loss and metrics."""
+        c = self.config
+        dyn = _kl(post.logits.detach(), prior.logits)
+        rep = _kl(post.logits, prior.logits.detach())
+        loss = c.kl_dyn * dyn.clamp(min=c.free_bits) + c.kl_rep * rep.clamp(min=c.free_bits)
+        metrics = {
+            "kl": dyn.mean().detach(),
+            "post_entropy": _entropy(post.logits).mean().detach(),
+            "prior_entropy": _entropy(prior.logits).mean().detach(),
+        }
+        return loss, metrics
+
+
+def _kl(logits_p: torch.Tensor, logits_q: torch.Tensor) -> torch.Tensor:
+    """KL(p || q) of categoricals ``(..., stoch, classes)``, summed over variables."""
+    return (logits_p.exp() * (logits_p - logits_q)).sum((-2, -1))
+
+
+def _entropy(logits: torch.Tensor) -> torch.Tensor:
+    return -(logits.exp() * logits).sum((-2, -1))
