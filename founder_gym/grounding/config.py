@@ -1,0 +1,171 @@
+"""Typed configuration of the grounding stage: mapping function and temporal distance.
+
+Presets ``tiny`` / ``small`` / ``paper`` as for the world model. The ensemble of five
+stochastic heads is the paper's; network sizes follow the world model's MLP widths.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields, replace
+from typing import Any
+
+
+def _check_positive(config: Any, names: tuple[str, ...]) -> None:
+    for name in names:
+        value = getattr(config, name)
+        if value <= 0:
+            raise ValueError(f"{type(config).__name__}.{name} must be > 0, got {value!r}")
+
+
+@dataclass(frozen=True)
+class MappingConfig:
+    """The mapping function Q(z | e) and its autoencoder decoder P(e | z).
+
+    Attributes:
+        units: width of the hidden layers.
+        layers: hidden layers of the encoder Q and of the decoder P.
+        ensemble: stochastic output heads (Plan2Explore-style ensemble).
+        min_std: lower bound of the Gaussian std of the deterministic part.
+        kl_scale: weight of the KL terms.
+        recon_scale: weight of the embedding reconstruction (MSE of the L2-normalised
+            embedding, i.e. a unit-variance Gaussian log-likelihood up to a constant).
+        steps, batch_size, lr: training.
+        checkpoint_every, log_every: steps between checkpoints / TensorBoard scalars.
+        holdout_every: every n-th episode is held out for the diagnostic.
+        seed: seed of weights and batches.
+    """
+
+    units: int = 512
+    layers: int = 2
+    ensemble: int = 5
+    min_std: float = 0.1
+    kl_scale: float = 1.0
+    recon_scale: float = 1.0
+    steps: int = 5000
+    batch_size: int = 256
+    lr: float = 3e-4
+    checkpoint_every: int = 1000
+    log_every: int = 50
+    holdout_every: int = 10
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        _check_positive(
+            self,
+            (
+                "units",
+                "ensemble",
+                "min_std",
+                "steps",
+                "batch_size",
+                "lr",
+                "checkpoint_every",
+                "log_every",
+            ),
+        )
+        if self.layers < 1:
+            raise ValueError(f"MappingConfig.layers must be >= 1, got {self.layers!r}")
+
+
+@dataclass(frozen=True)
+class DistanceConfig:
+    """The temporal-distance predictor D(z_t, z_g).
+
+    Attributes:
+        units, layers: MLP over ``concat(z_t, z_g)``.
+        bins: two-hot bins evenly spaced in ``[0, 1]``.
+        seq_len: ``T``: positives are pairs ``(z_t, z_{t+c})``, ``0 <= c < T`` of one episode,
+            target ``c / T``.
+        negative_fraction: share of each batch drawn from two different episodes (target 1).
+        goal_probs_fraction: share of pairs whose goal side is given as class probabilities
+            instead of a one-hot sample (goals from the mapping function are means).
+        steps, batch_size, lr, checkpoint_every, log_every, holdout_every, seed: training.
+    """
+
+    units: int = 512
+    layers: int = 3
+    bins: int = 51
+    seq_len: int = 64
+    negative_fraction: float = 0.25
+    goal_probs_fraction: float = 0.5
+    steps: int = 5000
+    batch_size: int = 256
+    lr: float = 3e-4
+    checkpoint_every: int = 1000
+    log_every: int = 50
+    holdout_every: int = 10
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        _check_positive(
+            self,
+            (
+                "units",
+                "layers",
+                "seq_len",
+                "steps",
+                "batch_size",
+                "lr",
+                "checkpoint_every",
+                "log_every",
+            ),
+        )
+        if self.bins < 2:
+            raise ValueError(f"DistanceConfig.bins must be >= 2, got {self.bins!r}")
+        for name in ("negative_fraction", "goal_probs_fraction"):
+            value = getattr(self, name)
+            if not 0.0 <= value <= 1.0:
+                raise ValueError(f"DistanceConfig.{name} must be in [0, 1], got {value!r}")
+
+
+GROUNDING_PRESETS: dict[str, tuple[MappingConfig, DistanceConfig]] = {
+    "tiny": (
+        MappingConfig(
+            units=64,
+            layers=1,
+            ensemble=2,
+            steps=300,
+            batch_size=64,
+            lr=1e-3,
+            checkpoint_every=100,
+            log_every=20,
+        ),
+        DistanceConfig(
+            units=64,
+            layers=2,
+            bins=21,
+            seq_len=16,
+            steps=300,
+            batch_size=64,
+            lr=1e-3,
+            checkpoint_every=100,
+            log_every=20,
+        ),
+    ),
+    "small": (MappingConfig(), DistanceConfig()),
+    "paper": (
+        MappingConfig(units=1024, steps=50_000, batch_size=512),
+        DistanceConfig(units=1024, layers=4, steps=50_000, batch_size=512),
+    ),
+}
+
+
+def grounding_preset(name: str, **overrides: Any) -> tuple[MappingConfig, DistanceConfig]:
+    """The (mapping, distance) configs of preset ``name``; ``overrides`` set fields of both
+    where they exist (e.g. ``steps``, ``seed``).
+
+    Raises:
+        ValueError: unknown preset or override.
+    """
+    if name not in GROUNDING_PRESETS:
+        raise ValueError(
+            f"unknown grounding preset {name!r}; known: {', '.join(GROUNDING_PRESETS)}"
+        )
+    mapping, distance = GROUNDING_PRESETS[name]
+    given = {k: v for k, v in overrides.items() if v is not None}
+    known = {f.name for f in fields(MappingConfig)} | {f.name for f in fields(DistanceConfig)}
+    if set(given) - known:
+        raise ValueError(f"unknown grounding options {sorted(set(given) - known)}")
+    m = {k: v for k, v in given.items() if k in {f.name for f in fields(MappingConfig)}}
+    d = {k: v for k, v in given.items() if k in {f.name for f in fields(DistanceConfig)}}
+    return replace(mapping, **m), replace(distance, **d)

@@ -1,0 +1,146 @@
+"""Grounding: two-hot heads, the mapping function, the temporal-distance predictor."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from founder_gym.distributions import TwoHot
+from founder_gym.grounding.config import DistanceConfig, MappingConfig, grounding_preset
+from founder_gym.grounding.distance import PairSampler, TemporalDistance
+from founder_gym.grounding.mapping import MappingFunction, kl_categorical
+from founder_gym.grounding.states import EncodedStates
+from founder_gym.grounding.train import distance_diagnostic, fit, mapping_diagnostic
+from founder_gym.worldmodel.config import WorldModelConfig
+
+WM = WorldModelConfig(image_size=32, deter=16, stoch=4, classes=4)
+
+
+def synthetic_states(episodes=8, length=40, seed=0):
+    """Encoded states whose deterministic part drifts smoothly within an episode."""
+    rng = np.random.default_rng(seed)
+    eps = []
+    for _ in range(episodes):
+        walk = np.cumsum(rng.normal(0, 0.3, (length, WM.deter)), 0) + rng.normal(0, 3, WM.deter)
+        logits = torch.from_numpy(rng.normal(0, 1, (length, WM.stoch, WM.classes))).float()
+        eps.append({"deter": torch.from_numpy(walk).float(), "probs": logits.softmax(-1)})
+    return EncodedStates.from_episodes(eps)
+
+
+def test_two_hot_round_trip_and_loss_minimum():
+    head = TwoHot(21, 0.0, 1.0)
+    x = torch.tensor([0.0, 0.33, 0.5, 0.99, 1.0])
+    enc = head.encode(x)
+    assert enc.shape == (5, 21)
+    torch.testing.assert_close(enc.sum(-1), torch.ones(5))
+    torch.testing.assert_close(head.mean(enc.clamp_min(1e-9).log()), x, atol=1e-5, rtol=0)
+    logits = torch.zeros(5, 21, requires_grad=True)
+    head.loss(logits, x).sum().backward()
+    assert logits.grad.abs().sum() > 0
+    sym = TwoHot(255, -20, 20, symlog_space=True)
+    big = torch.tensor([-500.0, 3.0, 1e4])
+    torch.testing.assert_close(
+        sym.mean(sym.encode(big).clamp_min(1e-12).log()), big, rtol=1e-3, atol=1e-3
+    )
+    with pytest.raises(ValueError, match="bins"):
+        TwoHot(1, 0, 1)
+
+
+def test_kl_of_identical_distributions_is_zero():
+    logp = torch.randn(6, 4, 4).log_softmax(-1)
+    assert torch.allclose(kl_categorical(logp, logp), torch.zeros(6))
+    other = torch.randn(6, 4, 4).log_softmax(-1)
+    assert (kl_categorical(logp, other) > 0).all()
+
+
+def test_mapping_shapes_and_gradients_reach_only_its_modules():
+    config = MappingConfig(units=32, layers=1, ensemble=3)
+    q = MappingFunction(12, WM, config)
+    e = torch.nn.functional.normalize(torch.randn(5, 12), dim=-1)
+    mean, std, logp = q(e)
+    assert mean.shape == (5, WM.deter) and (std >= config.min_std).all()
+    assert logp.shape == (5, 3, WM.stoch, WM.classes)
+    torch.testing.assert_close(logp.exp().sum(-1), torch.ones(5, 3, WM.stoch))
+    assert q.goal(e).shape == (5, WM.feat_size) and q.goal(e, sample=True).shape == (
+        5,
+        WM.feat_size,
+    )
+    deter = torch.randn(5, WM.deter, requires_grad=True)
+    probs = torch.randn(5, WM.stoch, WM.classes).softmax(-1).requires_grad_()
+    loss, metrics = q.loss(e, deter, probs)
+    loss.backward()
+    assert {"deter_nll", "stoch_kl", "recon"} <= set(metrics)
+    assert all(p.grad is not None for p in q.parameters())
+    # The world-model states are targets: no gradient flows back into them.
+    assert deter.grad is None and probs.grad is None
+    with pytest.raises(ValueError, match=r"\(N, 12\)"):
+        q(torch.randn(5, 7))
+
+
+def test_mapping_learns_to_ground_embeddings(tmp_path):
+    states = synthetic_states()
+    proj = torch.randn(WM.feat_size, 24)
+    embed = torch.nn.functional.normalize(
+        states.features(torch.arange(len(states)), sample=False) @ proj, dim=-1
+    )
+    config = MappingConfig(units=128, layers=2, ensemble=2, lr=1e-3, batch_size=128)
+    torch.manual_seed(0)
+    q = MappingFunction(24, WM, config)
+    rows = torch.arange(len(states))
+
+    def batch_loss(k):
+        pick = rows[torch.from_numpy(np.random.default_rng((0, k)).integers(0, len(rows), 128))]
+        return q.loss(embed[pick], states.deter[pick], states.probs[pick].float())
+
+    before = mapping_diagnostic(q, embed, states, rows)
+    fit(
+        q, batch_loss, tmp_path / "m", {"kind": "test"}, 300, 1e-3, 300, 50, False, "mapping", False
+    )
+    after = mapping_diagnostic(q, embed, states, rows)
+    assert after["distance_to_true_state"] < 0.5 * before["distance_to_true_state"]
+    assert after["closer_to_true_than_random"] > 0.9, after
+
+
+def test_pair_sampler_targets_and_distance_learning(tmp_path):
+    states = synthetic_states()
+    config = DistanceConfig(units=128, layers=2, bins=21, seq_len=16, batch_size=128, lr=1e-3)
+    sampler = PairSampler(states, np.arange(8), config)
+    state, goal, target, positive = sampler.sample(0)
+    assert state.shape == goal.shape == (128, states.feat_size)
+    assert target[~positive].eq(1).all() and (target[positive] < 1).all()
+    assert positive.sum() == 96
+    s2, _, t2, _ = sampler.sample(0)
+    assert torch.equal(s2, state) and torch.equal(t2, target)  # batch k is fixed by (seed, k)
+    torch.manual_seed(0)
+    d = TemporalDistance(states.feat_size, config)
+    fit(
+        d,
+        lambda k: d.loss(*sampler.sample(k)[:3]),
+        tmp_path / "d",
+        {"kind": "test"},
+        300,
+        1e-3,
+        300,
+        50,
+        False,
+        "distance",
+        False,
+    )
+    result = distance_diagnostic(d, sampler)
+    assert result["spearman_positive_gap"] > 0.6, result
+    assert result["mean_pred_negative"] > result["mean_pred_positive"]
+    with pytest.raises(ValueError, match="seq_len"):
+        PairSampler(states, np.arange(8), DistanceConfig(seq_len=100))
+
+
+def test_config_validation_and_presets():
+    with pytest.raises(ValueError, match="negative_fraction"):
+        DistanceConfig(negative_fraction=1.5)
+    with pytest.raises(ValueError, match="ensemble"):
+        MappingConfig(ensemble=0)
+    m, d = grounding_preset("tiny", steps=7)
+    assert m.steps == d.steps == 7
+    assert grounding_preset("small")[0].ensemble == 5
+    with pytest.raises(ValueError, match="unknown grounding preset"):
+        grounding_preset("large")
