@@ -55,3 +55,19 @@ def write_square_dataset(
     for _ in range(episodes):
         writer.write(square_episode(length, rng, size))
     return root
+
+
+class SquareWorld:
+    """The toy dataset's dynamics as a batch of live episodes (for policy rollouts)."""
+
+    def __init__(self, n: int, seed: int, size: int = 32, side: int = 12, speed: float = 3.0):
+        self.rng = np.random.default_rng(seed)
+        self.size, self.side, self.speed = size, side, speed
+        self.pos = self.rng.uniform(0, size - side, (n, 2))
+
+    def images(self) -> np.ndarray:
+        return np.stack([_frame(p, self.size, self.side) for p in self.pos])
+
+    def step(self, actions: np.ndarray) -> None:
+        actions = np.clip(actions, -1, 1)
+        self.pos = np.clip(self.pos + self.speed * actions, 0, self.size - self.side)

@@ -28,10 +28,64 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--device", default="cpu")
     q.set_defaults(func=_pretrain_wm)
 
+    q = psub.add_parser("mapping", help="train the mapping function Q(z | e) for a VLM")
+    q.add_argument("run", help="world-model run directory (encoded with `founder-gym encode`)")
+    _grounding_arguments(q)
+    from founder_gym.cli.vlm_commands import _vlm_arguments
+
+    _vlm_arguments(q)
+    q.set_defaults(func=_pretrain_mapping)
+    q = psub.add_parser("distance", help="train the temporal-distance predictor D(z_t, z_g)")
+    q.add_argument("run", help="world-model run directory (encoded with `founder-gym encode`)")
+    _grounding_arguments(q)
+    q.set_defaults(func=_pretrain_distance)
+
     p = sub.add_parser("encode", help="store the world model's posterior states of a dataset")
     p.add_argument("run", help="world-model run directory")
     p.add_argument("--dataset", required=True)
     p.set_defaults(func=_encode)
+
+
+def _grounding_arguments(q: argparse.ArgumentParser) -> None:
+    q.add_argument("--preset", default="small", help="tiny, small (default) or paper")
+    q.add_argument("--steps", type=int, help="total gradient steps (default: the preset's)")
+    q.add_argument("--seed", type=int)
+    q.add_argument("--resume", action="store_true", help="continue the stage's checkpoint")
+
+
+def _pretrain_mapping(args: argparse.Namespace, console: Console) -> int:
+    from founder_gym.cli.vlm_commands import vlm_from_args
+    from founder_gym.grounding.config import grounding_preset
+    from founder_gym.grounding.train import train_mapping
+    from founder_gym.vlm.embed import embed_dataset
+    from founder_gym.worldmodel.checkpoint import read_run_config
+
+    vlm = vlm_from_args(args)
+    dataset = read_run_config(args.run)["dataset"]["root"]
+    embed_dataset(dataset, vlm)  # cached: only missing episodes are embedded
+    mapping, _ = grounding_preset(args.preset, steps=args.steps, seed=args.seed)
+    result = train_mapping(args.run, vlm.identity, mapping, resume=args.resume)
+    console.print(
+        "held-out mapping diagnostic: distance of Q(e_t) to the true state "
+        f"{result['distance_to_true_state']:.3f}, to a random state "
+        f"{result['distance_to_random_state']:.3f}; closer to the true state for "
+        f"{100 * result['closer_to_true_than_random']:.1f}% of {result['pairs']} pairs"
+    )
+    return 0
+
+
+def _pretrain_distance(args: argparse.Namespace, console: Console) -> int:
+    from founder_gym.grounding.config import grounding_preset
+    from founder_gym.grounding.train import train_distance
+
+    _, distance = grounding_preset(args.preset, steps=args.steps, seed=args.seed)
+    result = train_distance(args.run, distance, resume=args.resume)
+    console.print(
+        "held-out distance diagnostic: Spearman(predicted, true gap) "
+        f"{result['spearman_positive_gap']:.3f}; mean prediction {result['mean_pred_positive']:.3f} "
+        f"on same-episode pairs, {result['mean_pred_negative']:.3f} across episodes"
+    )
+    return 0
 
 
 def _pretrain_wm(args: argparse.Namespace, console: Console) -> int:

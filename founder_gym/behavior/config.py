@@ -1,0 +1,116 @@
+"""Typed configuration of goal-conditioned behaviour learning in imagination.
+
+DreamerV3's actor-critic constants (v1, as GenRL and FOUNDER use them), with the horizon,
+gamma and lambda of the FOUNDER appendix.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields, replace
+from typing import Any
+
+REWARDS = ("temporal_distance", "cosine")
+
+
+@dataclass(frozen=True)
+class BehaviorConfig:
+    """Actor, critic and imagination settings.
+
+    Attributes:
+        units, layers: actor and critic MLPs over ``concat(z_t, z_g)``.
+        horizon: imagined steps per start state.
+        gamma, lam: discount and lambda of the lambda-returns.
+        actor_lr, critic_lr, eps, grad_clip: Adam.
+        entropy: actor entropy bonus.
+        critic_bins: two-hot bins of the critic (symlog space, ``[-20, 20]``).
+        slow_critic_fraction: EMA rate of the slow (target) critic, updated every step.
+        return_norm_decay: EMA decay of the 5-95 percentile return range.
+        reward: ``temporal_distance`` (-D(z_t, z_g), FOUNDER) or ``cosine`` (cosine between
+            state and goal features: FOUNDER w/o TempD).
+        reward_norm: standardise rewards by running mean and std.
+        min_std, max_std: std range of the continuous actor (tanh-squashed Gaussian).
+        unimix: uniform mixture of the discrete actor.
+        batch_size: start states (encoded dataset rows) per step.
+        goal_sample: sample the goal from Q(z | e_g) per rollout and re-select it every
+            ``goal_every`` env steps (the paper's Minecraft choice); otherwise its mean.
+        goal_every: env steps between goal re-selections at rollout.
+        steps, checkpoint_every, log_every, seed: training.
+    """
+
+    units: int = 512
+    layers: int = 2
+    horizon: int = 16
+    gamma: float = 0.99
+    lam: float = 0.95
+    actor_lr: float = 3e-5
+    critic_lr: float = 3e-5
+    eps: float = 1e-5
+    grad_clip: float = 100.0
+    entropy: float = 3e-4
+    critic_bins: int = 255
+    slow_critic_fraction: float = 0.02
+    return_norm_decay: float = 0.99
+    reward: str = "temporal_distance"
+    reward_norm: bool = True
+    min_std: float = 0.1
+    max_std: float = 1.0
+    unimix: float = 0.01
+    batch_size: int = 256
+    goal_sample: bool = False
+    goal_every: int = 8
+    steps: int = 2000
+    checkpoint_every: int = 500
+    log_every: int = 50
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name in ("units", "layers", "horizon", "actor_lr", "critic_lr", "batch_size", "steps"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"BehaviorConfig.{name} must be > 0, got {getattr(self, name)!r}")
+        for name in ("gamma", "lam", "slow_critic_fraction", "return_norm_decay"):
+            if not 0.0 < getattr(self, name) <= 1.0:
+                raise ValueError(
+                    f"BehaviorConfig.{name} must be in (0, 1], got {getattr(self, name)!r}"
+                )
+        if self.reward not in REWARDS:
+            raise ValueError(f"BehaviorConfig.reward must be one of {REWARDS}, got {self.reward!r}")
+        if not 0 < self.min_std < self.max_std:
+            raise ValueError(f"need 0 < min_std < max_std, got {self.min_std}, {self.max_std}")
+        if self.goal_every < 1 or self.critic_bins < 2:
+            raise ValueError("goal_every must be >= 1 and critic_bins >= 2")
+
+
+BEHAVIOR_PRESETS: dict[str, BehaviorConfig] = {
+    "tiny": BehaviorConfig(
+        units=64,
+        layers=2,
+        horizon=8,
+        actor_lr=1e-3,
+        critic_lr=1e-3,
+        critic_bins=41,
+        batch_size=64,
+        steps=300,
+        checkpoint_every=100,
+        log_every=20,
+        entropy=1e-3,
+    ),
+    "small": BehaviorConfig(units=256, actor_lr=1e-4, critic_lr=1e-4, steps=2000),
+    "paper": BehaviorConfig(
+        units=1024, layers=4, batch_size=1024, steps=50_000, checkpoint_every=5000
+    ),
+}
+
+
+def behavior_preset(name: str, **overrides: Any) -> BehaviorConfig:
+    """The behaviour config of preset ``name`` with fields replaced.
+
+    Raises:
+        ValueError: unknown preset or field.
+    """
+    if name not in BEHAVIOR_PRESETS:
+        raise ValueError(f"unknown behaviour preset {name!r}; known: {', '.join(BEHAVIOR_PRESETS)}")
+    given = {k: v for k, v in overrides.items() if v is not None}
+    unknown = set(given) - {f.name for f in fields(BehaviorConfig)}
+    if unknown:
+        raise ValueError(f"unknown behaviour options {sorted(unknown)}")
+    return replace(BEHAVIOR_PRESETS[name], **given)

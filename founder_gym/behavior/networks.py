@@ -1,0 +1,149 @@
+"""Goal-conditioned actor and critic over ``concat(z_t, z_g)`` features, and the return
+utilities of DreamerV3's actor-critic.
+
+Shapes: features ``(..., 2F)`` (state and goal features of size ``F`` each), actions
+``(..., A)`` in ``[-1, 1]`` (continuous) or one-hot (discrete).
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from founder_gym.behavior.config import BehaviorConfig
+from founder_gym.distributions import TwoHot
+from founder_gym.worldmodel.networks import mlp
+
+
+class Actor(nn.Module):
+    """pi(a | z_t, z_g): tanh-squashed Gaussian (continuous) or unimix one-hot categorical
+    with straight-through samples (discrete)."""
+
+    def __init__(self, inp: int, action_dim: int, discrete: bool, config: BehaviorConfig) -> None:
+        super().__init__()
+        self.discrete = discrete
+        self.action_dim = action_dim
+        self.config = config
+        out = action_dim if discrete else 2 * action_dim
+        self.net = mlp(inp, config.units, config.layers, out)
+
+    def forward(
+        self, x: torch.Tensor, deterministic: bool = False
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Returns ``(action (..., A), log_prob (...), entropy (...))``; continuous actions
+        carry gradients (reparameterised), discrete ones straight-through."""
+        raw = self.net(x)
+        c = self.config
+        if self.discrete:
+            probs = raw.softmax(-1)
+            probs = (1 - c.unimix) * probs + c.unimix / self.action_dim
+            logp_all = probs.log()
+            if deterministic:
+                index = probs.argmax(-1)
+            else:
+                flat = probs.detach().reshape(-1, self.action_dim)
+                index = torch.multinomial(flat, 1).reshape(probs.shape[:-1])
+            onehot = F.one_hot(index, self.action_dim).to(probs.dtype)
+            action = onehot + probs - probs.detach()
+            logp = (logp_all * onehot).sum(-1)
+            entropy = -(probs * logp_all).sum(-1)
+            return action, logp, entropy
+        mean, raw_std = raw.chunk(2, -1)
+        std = (c.max_std - c.min_std) * torch.sigmoid(raw_std + 2.0) + c.min_std
+        pre = mean if deterministic else mean + std * torch.randn_like(std)
+        action = torch.tanh(pre)
+        normal_logp = -0.5 * ((pre - mean) / std).pow(2) - std.log() - 0.5 * math.log(2 * math.pi)
+        logp = (normal_logp - torch.log1p(-action.pow(2) + 1e-6)).sum(-1)
+        entropy = (0.5 + 0.5 * math.log(2 * math.pi) + std.log()).sum(-1)
+        return action, logp, entropy
+
+
+class Critic(nn.Module):
+    """v(z_t, z_g) with a two-hot symlog output."""
+
+    def __init__(self, inp: int, config: BehaviorConfig) -> None:
+        super().__init__()
+        self.net = mlp(inp, config.units, config.layers, config.critic_bins)
+        nn.init.zeros_(self.net[-1].weight)
+        nn.init.zeros_(self.net[-1].bias)
+        self.twohot = TwoHot(config.critic_bins, -20.0, 20.0, symlog_space=True)
+
+    def logits(self, x: torch.Tensor) -> torch.Tensor:
+        return self.net(x)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Value ``(...)``."""
+        return self.twohot.mean(self.net(x))
+
+
+def lambda_returns(
+    rewards: torch.Tensor, values: torch.Tensor, discounts: torch.Tensor, lam: float
+) -> torch.Tensor:
+    """TD(lambda) returns ``(N, H)``.
+
+    Args:
+        rewards: ``(N, H)``, reward of reaching step ``t + 1``.
+        values: ``(N, H + 1)`` values of steps ``0..H``.
+        discounts: ``(N, H)`` discount applied after step ``t``.
+        lam: lambda.
+    """
+    returns = []
+    last = values[:, -1]
+    for t in reversed(range(rewards.shape[1])):
+        last = rewards[:, t] + discounts[:, t] * ((1 - lam) * values[:, t + 1] + lam * last)
+        returns.append(last)
+    return torch.stack(returns[::-1], 1)
+
+
+class Moments(nn.Module):
+    """EMA of the 5th and 95th percentile of returns (DreamerV3's return normalisation)."""
+
+    def __init__(self, decay: float, low: float = 0.05, high: float = 0.95) -> None:
+        super().__init__()
+        self.decay, self.low_q, self.high_q = decay, low, high
+        self.register_buffer("low", torch.zeros(()))
+        self.register_buffer("high", torch.zeros(()))
+        self.register_buffer("count", torch.zeros(()))
+
+    @torch.no_grad()
+    def update(self, x: torch.Tensor) -> None:
+        flat = x.detach().flatten().float()
+        low, high = torch.quantile(flat, self.low_q), torch.quantile(flat, self.high_q)
+        if self.count == 0:
+            self.low.copy_(low)
+            self.high.copy_(high)
+        else:
+            self.low.mul_(self.decay).add_((1 - self.decay) * low)
+            self.high.mul_(self.decay).add_((1 - self.decay) * high)
+        self.count.add_(1)
+
+    def scale(self) -> torch.Tensor:
+        return torch.clamp(self.high - self.low, min=1.0)
+
+
+class RunningStats(nn.Module):
+    """EMA mean and std (reward normalisation)."""
+
+    def __init__(self, decay: float = 0.99) -> None:
+        super().__init__()
+        self.decay = decay
+        self.register_buffer("mean", torch.zeros(()))
+        self.register_buffer("var", torch.ones(()))
+        self.register_buffer("count", torch.zeros(()))
+
+    @torch.no_grad()
+    def update(self, x: torch.Tensor) -> None:
+        mean, var = x.detach().float().mean(), x.detach().float().var()
+        if self.count == 0:
+            self.mean.copy_(mean)
+            self.var.copy_(var)
+        else:
+            self.mean.mul_(self.decay).add_((1 - self.decay) * mean)
+            self.var.mul_(self.decay).add_((1 - self.decay) * var)
+        self.count.add_(1)
+
+    def normalize(self, x: torch.Tensor) -> torch.Tensor:
+        return (x - self.mean) / (self.var.sqrt() + 1e-6)

@@ -1,0 +1,115 @@
+"""Acting in a real environment with a policy learned in imagination.
+
+The policy filters the world-model state from the observations (posterior step on each new
+image, with the previous action) and acts toward a goal that is re-selected every
+``goal_every`` steps (a fresh sample when goals are sampled, else the same mean goal).
+The recurrent state travels as numpy arrays, in and out, the way stable-baselines3's
+``predict(observation, state, episode_start, deterministic)`` carries an LSTM's state.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from founder_gym.behavior.networks import Actor
+from founder_gym.worldmodel.model import WorldModel
+from founder_gym.worldmodel.rssm import State
+
+PolicyState = tuple[np.ndarray, ...]  # deter, stoch, previous action, step, goal
+
+
+class GoalPolicy:
+    """``act(images, state, episode_start)`` for ``N`` parallel episodes.
+
+    Args:
+        wm: the world model.
+        actor: the goal-conditioned actor.
+        goal_fn: ``(n, generator) -> (n, F)`` goals (mean or sampled).
+        goal_every: steps between goal re-selections.
+        discrete: actions are indices (returned as ints) rather than vectors.
+        seed: seed of the latent and action samples.
+    """
+
+    def __init__(
+        self,
+        wm: WorldModel,
+        actor: Actor,
+        goal_fn: Callable[[int, torch.Generator], torch.Tensor],
+        goal_every: int,
+        discrete: bool = False,
+        seed: int = 0,
+    ) -> None:
+        self.wm, self.actor, self.goal_fn = wm.eval(), actor.eval(), goal_fn
+        self.goal_every = goal_every
+        self.discrete = discrete
+        self.generator = torch.Generator().manual_seed(seed)
+        self.seed = seed
+
+    def reseed(self, seed: int) -> None:
+        self.generator = torch.Generator().manual_seed(seed)
+        torch.manual_seed(seed)
+
+    def initial_state(self, n: int) -> PolicyState:
+        c = self.wm.config
+        return (
+            np.zeros((n, c.deter), np.float32),
+            np.zeros((n, c.stoch_size), np.float32),
+            np.zeros((n, self.wm.action_dim), np.float32),
+            np.zeros(n, np.int64),
+            self.goal_fn(n, self.generator).detach().numpy().astype(np.float32),
+        )
+
+    @torch.no_grad()
+    def act(
+        self,
+        images: np.ndarray,
+        state: PolicyState | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+    ) -> tuple[np.ndarray, PolicyState]:
+        """Actions for uint8 ``(N, S, S, 3)`` images; returns ``(actions, next state)``.
+
+        ``deterministic``: the actor's mode and the posterior's mode (no sampling at all)."""
+        images = np.asarray(images)
+        if images.ndim == 3:
+            images = images[None]
+        n = len(images)
+        if state is None:
+            state = self.initial_state(n)
+            episode_start = np.ones(n, bool)
+        deter, stoch, prev_action, steps, goal = (np.array(x) for x in state)
+        first = np.ones(n, bool) if episode_start is None else np.asarray(episode_start, bool)
+        steps = np.where(first, 0, steps)
+        regoal = (steps % self.goal_every == 0) | first
+        if regoal.any():
+            fresh = self.goal_fn(int(regoal.sum()), self.generator).numpy()
+            goal[regoal] = fresh
+        prev = State(
+            torch.from_numpy(deter),
+            torch.from_numpy(stoch),
+            torch.zeros(n, self.wm.config.stoch, self.wm.config.classes),
+        )
+        embed = self.wm.embed(torch.from_numpy(images)[:, None])[:, 0]
+        post, _ = self.wm.rssm.obs_step(
+            prev,
+            torch.from_numpy(prev_action),
+            embed,
+            torch.from_numpy(first),
+            sample=not deterministic,
+        )
+        goal_t = torch.from_numpy(goal)
+        action, _, _ = self.actor(torch.cat([post.feat, goal_t], -1), deterministic=deterministic)
+        action = action.detach()
+        if self.discrete:
+            index = action.argmax(-1)
+            out = index.numpy()
+            onehot = F.one_hot(index, self.wm.action_dim).float().numpy()
+        else:
+            out = action.numpy().astype(np.float32)
+            onehot = out
+        next_state = (post.deter.numpy(), post.stoch.detach().numpy(), onehot, steps + 1, goal)
+        return out, next_state

@@ -1,0 +1,160 @@
+"""Behaviour learning: return utilities, actor and critic, and a goal reached on the toy."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from founder_gym.behavior.config import BehaviorConfig, behavior_preset
+from founder_gym.behavior.learner import ImaginationLearner, cosine_reward, start_states
+from founder_gym.behavior.networks import Actor, Critic, Moments, lambda_returns
+from founder_gym.behavior.policy import GoalPolicy
+from founder_gym.behavior.train import fixed_goal, load_behavior, make_reward, train_behavior
+from founder_gym.grounding.config import grounding_preset
+from founder_gym.grounding.train import load_distance, load_states, train_distance
+from founder_gym.worldmodel import preset
+from founder_gym.worldmodel.checkpoint import load_world_model
+from founder_gym.worldmodel.encode import encode_dataset
+from founder_gym.worldmodel.trainer import train_world_model
+from tests.toy_data import SquareWorld, write_square_dataset
+
+SIZE = 32
+
+
+def test_lambda_returns_by_hand():
+    rewards = torch.tensor([[1.0, 2.0]])
+    values = torch.tensor([[0.0, 10.0, 20.0]])
+    discounts = torch.full((1, 2), 0.5)
+    ret = lambda_returns(rewards, values, discounts, lam=0.5)
+    last = 2.0 + 0.5 * 20.0  # = 12
+    first = 1.0 + 0.5 * (0.5 * 10.0 + 0.5 * last)  # = 6.5
+    torch.testing.assert_close(ret, torch.tensor([[first, last]]))
+
+
+def test_moments_and_critic_start_at_zero():
+    m = Moments(0.99)
+    m.update(torch.linspace(0, 100, 101))
+    assert m.scale() == pytest.approx(90.0)
+    m2 = Moments(0.99)
+    m2.update(torch.zeros(10))
+    assert m2.scale() == 1.0  # never scales returns up
+    critic = Critic(6, BehaviorConfig(critic_bins=41))
+    assert torch.allclose(critic(torch.randn(4, 6)), torch.zeros(4), atol=1e-5)
+
+
+@pytest.mark.parametrize("discrete", [False, True])
+def test_actor_samples(discrete):
+    actor = Actor(10, 3, discrete, BehaviorConfig(units=16))
+    action, logp, ent = actor(torch.randn(7, 10))
+    assert action.shape == (7, 3) and logp.shape == ent.shape == (7,)
+    if discrete:
+        assert torch.allclose(action.detach().sum(-1), torch.ones(7))
+    else:
+        assert action.abs().max() <= 1
+    det, _, _ = actor(torch.ones(2, 10), deterministic=True)
+    torch.testing.assert_close(det, actor(torch.ones(2, 10), deterministic=True)[0])
+
+
+def test_config_errors():
+    with pytest.raises(ValueError, match="'l2'"):
+        BehaviorConfig(reward="l2")
+    with pytest.raises(ValueError, match="gamma"):
+        BehaviorConfig(gamma=1.5)
+    with pytest.raises(ValueError, match="unknown behaviour preset"):
+        behavior_preset("xl")
+    with pytest.raises(ValueError, match="distance predictor"):
+        make_reward("temporal_distance", None)
+
+
+@pytest.fixture(scope="module")
+def toy_run(tmp_path_factory):
+    root = tmp_path_factory.mktemp("beh")
+    data = write_square_dataset(root / "square-v0", size=SIZE)
+    p = preset("tiny", image_size=SIZE)
+    torch.manual_seed(0)
+    train_world_model(data, root / "run", p.model, p.train, progress=False, evaluate_at_end=False)
+    encode_dataset(root / "run", data, progress=False)
+    _, distance = grounding_preset("tiny")
+    train_distance(root / "run", distance, progress=False)
+    return root / "run"
+
+
+def _corner_goal(run):
+    """Features of the encoded states where the square sits in the top-left corner."""
+    from founder_gym.data.dataset import OfflineDataset
+
+    states, dataset, _ = load_states(run)
+    pos = np.concatenate(
+        [OfflineDataset(dataset.root).privileged(i)["state"] for i in range(len(dataset))]
+    )
+    near = torch.from_numpy(np.linalg.norm(pos, axis=1) < 2.0)
+    rows = torch.nonzero(near)[:, 0]
+    return states.features(rows, sample=False).mean(0, keepdim=True), states
+
+
+def _final_distance(policy, episodes=6, steps=25, seed=0):
+    world = SquareWorld(episodes, seed)
+    state, start = None, np.ones(episodes, bool)
+    for _ in range(steps):
+        if policy is None:
+            action = world.rng.uniform(-1, 1, (episodes, 2))
+        else:
+            action, state = policy.act(world.images(), state, start, deterministic=True)
+            start = np.zeros(episodes, bool)
+        world.step(action)
+    return float(np.linalg.norm(world.pos, axis=1).mean())
+
+
+def test_temporal_distance_policy_reaches_the_goal(toy_run, tmp_path):
+    goal, states = _corner_goal(toy_run)
+    wm = load_world_model(toy_run)
+    distance = load_distance(toy_run)
+    # The reward ranks states nearer the goal higher.
+    from founder_gym.data.dataset import OfflineDataset
+
+    data = OfflineDataset(load_states(toy_run)[1].root)
+    pos = np.concatenate([data.privileged(i)["state"] for i in range(len(data))])
+    near = torch.from_numpy(np.linalg.norm(pos, axis=1) < 3)
+    far = torch.from_numpy(np.linalg.norm(pos, axis=1) > 20)
+    feats = states.features(torch.arange(len(states)), sample=False)
+    reward = -distance(feats, goal.expand_as(feats))
+    assert reward[near].mean() > reward[far].mean() + 0.1
+
+    config = behavior_preset("tiny")
+    learner, metrics = train_behavior(
+        tmp_path / "policy",
+        wm,
+        states,
+        fixed_goal(goal),
+        make_reward("temporal_distance", distance),
+        config,
+        {"reward": "temporal_distance"},
+        {"goal": goal},
+        progress=False,
+    )
+    assert np.isfinite(metrics["actor_loss"])
+    policy = GoalPolicy(wm, learner.actor, fixed_goal(goal), config.goal_every)
+    reached = _final_distance(policy)
+    random = _final_distance(None)
+    assert reached < 0.5 * random, (reached, random)
+
+    loaded, _, goals = load_behavior(tmp_path / "policy", states.feat_size, 2)
+    again = GoalPolicy(wm, loaded.actor, fixed_goal(goals["goal"]), config.goal_every)
+    images = SquareWorld(3, 1).images()
+    a1, _ = policy.act(images, deterministic=True)
+    a2, _ = again.act(images, deterministic=True)
+    np.testing.assert_allclose(a1, a2)
+
+
+def test_cosine_reward_and_start_states():
+    probs = torch.full((4, 2, 3), 1 / 3)
+    s = start_states(torch.zeros(4, 5), probs, torch.Generator().manual_seed(0))
+    assert s.stoch.shape == (4, 6) and torch.allclose(
+        s.stoch.reshape(4, 2, 3).sum(-1), torch.ones(4, 2)
+    )
+    feat = torch.randn(2, 3, 8)
+    r = cosine_reward(feat, feat[:, 0])
+    torch.testing.assert_close(r[:, 0], torch.ones(2))
+    learner = ImaginationLearner(8, 2, False, behavior_preset("tiny"))
+    assert sum(p.requires_grad for p in learner.slow_critic.parameters()) == 0
