@@ -17,6 +17,7 @@ import zlib
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 from tqdm import tqdm
@@ -94,10 +95,16 @@ def plan_jobs(
     return jobs
 
 
-def run_job(job: Job, out: Path, sink: Callable[[Episode], None], config: PolicyConfig) -> None:
+def run_job(
+    job: Job,
+    out: Path,
+    sink: Callable[[Episode], None],
+    config: PolicyConfig,
+    env_kwargs: dict[str, Any] | None = None,
+) -> None:
     """Collect one job, handing each finished episode to ``sink``."""
     part = job.part
-    env = gym.make(get_task(part.task).env_id, all_tasks=True)
+    env = gym.make(get_task(part.task).env_id, all_tasks=True, **(env_kwargs or {}))
     source = {"policy": part.policy, "task": part.task}
     recorder = EpisodeRecorder(env.unwrapped, source, sink)
     try:
@@ -118,7 +125,14 @@ def run_job(job: Job, out: Path, sink: Callable[[Episode], None], config: Policy
         recorder.close()
 
 
-def _worker(job: Job, out: Path, config: PolicyConfig, channel: mp.Queue, parent: int) -> None:
+def _worker(
+    job: Job,
+    out: Path,
+    config: PolicyConfig,
+    channel: mp.Queue,
+    parent: int,
+    env_kwargs: dict[str, Any] | None,
+) -> None:
     import torch
 
     # One intra-op thread per worker process: K workers on K cores do not oversubscribe.
@@ -129,7 +143,7 @@ def _worker(job: Job, out: Path, config: PolicyConfig, channel: mp.Queue, parent
             os._exit(1)
         channel.put(("episode", episode))
 
-    run_job(job, out, sink, config)
+    run_job(job, out, sink, config, env_kwargs)
     channel.put(("done", job.chunk))
 
 
@@ -142,8 +156,12 @@ def collect(
     image_size: int = 64,
     config: PolicyConfig | None = None,
     progress: bool = True,
+    env_kwargs: dict[str, Any] | None = None,
 ) -> CollectReport:
     """Collect ``parts`` into the dataset at ``out`` (created, or resumed).
+
+    ``env_kwargs`` go to every ``gym.make`` (e.g. ``{"image_size": 32}`` for small images;
+    the dataset's ``image_size`` must match).
 
     Raises:
         ValueError: a bad part, worker count, or a dataset of another domain at ``out``.
@@ -155,7 +173,7 @@ def collect(
     for part in parts:
         _check_part(domain, part)
     out = Path(out)
-    probe = gym.make(get_task(parts[0].task).env_id)
+    probe = gym.make(get_task(parts[0].task).env_id, **(env_kwargs or {}))
     action_space = probe.action_space
     probe.close()
     writer = DatasetWriter.open(out, domain, image_size, action_space)
@@ -179,9 +197,9 @@ def collect(
     try:
         if workers == 1:
             for job in jobs:
-                run_job(job, out, write, config)
+                run_job(job, out, write, config, env_kwargs)
         else:
-            _run_parallel(jobs, out, config, workers, write)
+            _run_parallel(jobs, out, config, workers, write, env_kwargs)
     finally:
         bar.close()
     report.seconds = time.perf_counter() - start
@@ -191,7 +209,12 @@ def collect(
 
 
 def _run_parallel(
-    jobs: list[Job], out: Path, config: PolicyConfig, workers: int, write: Callable[[Episode], None]
+    jobs: list[Job],
+    out: Path,
+    config: PolicyConfig,
+    workers: int,
+    write: Callable[[Episode], None],
+    env_kwargs: dict[str, Any] | None = None,
 ) -> None:
     context = mp.get_context("spawn")
     channel = context.Queue(maxsize=4 * workers)
@@ -203,7 +226,9 @@ def _run_parallel(
             while pending and len(running) < workers:
                 job = pending.pop(0)
                 proc = context.Process(
-                    target=_worker, args=(job, out, config, channel, parent), daemon=True
+                    target=_worker,
+                    args=(job, out, config, channel, parent, env_kwargs),
+                    daemon=True,
                 )
                 proc.start()
                 running[proc.pid] = (proc, job)

@@ -45,6 +45,8 @@ class ReachEnv(PromptEnv):
         render_mode: ``"rgb_array"`` or None.
         all_tasks: also report every reach task's reward in ``info["task_rewards"]``
             (data collection; privileged).
+        point_radius: radius of the drawn point, in arena units (a larger point is easier
+            to see at small image sizes).
     """
 
     def __init__(
@@ -54,6 +56,7 @@ class ReachEnv(PromptEnv):
         prompt: str | None = None,
         render_mode: str | None = None,
         all_tasks: bool = False,
+        point_radius: float = POINT_RADIUS,
     ) -> None:
         if target not in TARGETS:
             raise ValueError(f"unknown reach target {target!r}; known: {sorted(TARGETS)}")
@@ -69,6 +72,9 @@ class ReachEnv(PromptEnv):
         self.position = np.zeros(2)
         self._t = 0
         self.all_tasks = all_tasks
+        if not 0 < point_radius < 1:
+            raise ValueError(f"point_radius must be in (0, 1), got {point_radius!r}")
+        self.point_radius = point_radius
         self._canvas = self._draw_arena(image_size)
         # Pixel-centre coordinates in arena units, for drawing the point.
         centres = (np.arange(image_size) + 0.5) / image_size * 2 - 1
@@ -101,7 +107,7 @@ class ReachEnv(PromptEnv):
     def _image(self) -> np.ndarray:
         image = self._canvas.copy()
         x, y = self.position
-        mask = (self._px_x - x) ** 2 + (self._px_y - y) ** 2 <= POINT_RADIUS**2
+        mask = (self._px_x - x) ** 2 + (self._px_y - y) ** 2 <= self.point_radius**2
         image[mask] = POINT_COLOR
         return image
 

@@ -161,8 +161,8 @@ PRESETS: dict[str, Preset] = {
             cnn_depth=8, deter=64, hidden=64, stoch=8, classes=8, units=64, mlp_layers=1
         ),
         TrainConfig(
-            steps=200,
-            batch_size=4,
+            steps=400,
+            batch_size=8,
             seq_len=8,
             lr=1e-3,
             log_every=10,

@@ -1,0 +1,152 @@
+"""FOUNDER end to end on the toy reach task: prompts in, a policy that reaches the corner.
+
+Everything is real and tiny: a reach dataset collected at 32x32 with a large point, a mini
+VLM trained here on captioned clips of it, then every FOUNDER stage at the tiny preset.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
+from founder_gym.agents.founder import Founder, prompt_key, resolve_domain
+from founder_gym.agents.stages import founder_config
+from founder_gym.data.collect import collect
+from founder_gym.data.recipes import Part
+from founder_gym.tasks import get_task
+from founder_gym.vlm import load_vlm
+from founder_gym.vlm.mini import MiniConfig
+from founder_gym.vlm.train_mini import MiniTrainConfig, train_mini
+
+ENV = {"image_size": 32, "point_radius": 0.35}
+TASK = "reach-top-left"
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    root = tmp_path_factory.mktemp("founder")
+    data = root / "reach-v0"
+    collect(
+        "reach",
+        [Part("random", "reach-center", 3000)],
+        data,
+        image_size=32,
+        progress=False,
+        env_kwargs=ENV,
+    )
+    from founder_gym.data.dataset import OfflineDataset
+
+    weights = train_mini(
+        [OfflineDataset(data)],
+        root / "mini.safetensors",
+        MiniConfig(dim=64, image_size=32, channels=(8, 16, 32)),
+        MiniTrainConfig(steps=400, batch_size=32),
+        progress=False,
+    )
+    vlm = load_vlm("mini", weights=weights)
+    config = founder_config("tiny", 32)
+    # The point covers a tenth of the image: the tiny world model needs 800 steps to see it.
+    config = replace(config, wm_train=replace(config.wm_train, steps=800))
+    agent = Founder(
+        "reach", vlm=vlm, preset="tiny", run_dir=root / "run", progress=False, config=config
+    )
+    agent.pretrain(data)
+    return agent, data, root
+
+
+def corner_video(size=32):
+    env = gym.make(get_task(TASK).env_id, **ENV).unwrapped
+    env.reset(seed=0)
+    env.position = np.array([-0.8, 0.55])
+    frames = []
+    for _ in range(8):
+        env.step(env.expert_action())
+        frames.append(env._image())
+    return np.stack(frames)
+
+
+def final_distance(agent, episodes=4, steps=60, seed=0):
+    env = gym.vector.SyncVectorEnv([lambda: gym.make(get_task(TASK).env_id, **ENV)] * episodes)
+    obs, _ = env.reset(seed=seed)
+    state, start = None, np.ones(episodes, bool)
+    rng = np.random.default_rng(seed)
+    for _ in range(steps):
+        if agent is None:
+            action = rng.uniform(-1, 1, (episodes, 2)).astype(np.float32)
+        else:
+            action, state = agent.predict(obs, state, start, deterministic=True)
+        obs, _, term, trunc, _ = env.step(action)
+        start = term | trunc
+    target = np.array([-0.7, 0.7])
+    return float(np.linalg.norm(obs["state"][:, :2] - target, axis=1).mean())
+
+
+def test_prompts_give_policies_that_reach_the_corner(trained, tmp_path):
+    agent, _, _ = trained
+    random = final_distance(None)
+    agent.learn_prompt(corner_video())
+    by_video = final_distance(agent)
+    agent.learn_prompt(get_task(TASK).prompt)
+    by_text = final_distance(agent)
+    assert by_video < 0.6 * random, (by_video, random)
+    assert by_text < 0.6 * random, (by_text, random)
+
+    path = agent.save(tmp_path / "agent")
+    loaded = Founder.load(path, env=get_task(TASK).env_id, progress=False)
+    obs = gym.make(get_task(TASK).env_id, **ENV).reset(seed=3)[0]
+    a1, s1 = agent.predict(obs, deterministic=True)
+    a2, s2 = loaded.predict(obs, deterministic=True)
+    np.testing.assert_allclose(a1, a2)
+    for _ in range(3):
+        a1, s1 = agent.predict(obs, s1, np.zeros(1, bool), deterministic=True)
+        a2, s2 = loaded.predict(obs, s2, np.zeros(1, bool), deterministic=True)
+        np.testing.assert_allclose(a1, a2)
+    with pytest.raises(ValueError, match="domain 'reach', not 'cheetah'"):
+        Founder.load(path, env="cheetah")
+
+
+def test_stages_are_reused_and_bad_inputs_raise(trained):
+    agent, data, root = trained
+    wm_state = (root / "run" / "wm" / "checkpoint" / "state.json").read_text()
+    agent.pretrain(data)  # every stage is done: nothing retrains
+    assert (root / "run" / "wm" / "checkpoint" / "state.json").read_text() == wm_state
+    with pytest.raises(TypeError, match="got int"):
+        agent.goal_embedding(3)
+    with pytest.raises(ValueError, match="empty"):
+        agent.goal_embedding("  ")
+    with pytest.raises(ValueError, match="uint8"):
+        agent.goal_embedding(np.zeros((8, 32, 32), np.uint8))
+    with pytest.raises(ValueError, match="neither a domain"):
+        Founder("kettle-world")
+    with pytest.raises(ValueError, match="reward"):
+        Founder("reach", reward="l2")
+    with pytest.raises(FileNotFoundError, match="not a saved FOUNDER agent"):
+        Founder.load(root / "nothing")
+    other = load_vlm("mini", weights=root / "mini.safetensors")
+    assert Founder.load  # loading with the same VLM is accepted below
+    assert resolve_domain("founder/reach-top-left-v0") == "reach"
+    assert prompt_key("Reach the top left!").startswith("reach-the-top-left-")
+    assert other.identity == agent.vlm_identity
+
+
+def test_temporal_distance_ranks_states_nearer_the_goal_higher(trained):
+    agent, data, _ = trained
+    from founder_gym.data.dataset import OfflineDataset
+    from founder_gym.grounding.train import load_distance, load_mapping, load_states
+
+    run = agent.run / "wm"
+    states, _, _ = load_states(run)
+    mapping = load_mapping(run, agent.vlm_identity)
+    distance = load_distance(run)
+    goal = mapping.goal(agent.goal_embedding(corner_video()))
+    dataset = OfflineDataset(data)
+    pos = np.concatenate([dataset.privileged(i)["state"][:, :2] for i in range(len(dataset))])
+    gap = np.linalg.norm(pos - np.array([-0.7, 0.7]), axis=1)
+    feats = states.features(torch.arange(len(states)), sample=False)
+    with torch.no_grad():
+        reward = -distance(feats, goal.expand_as(feats)).numpy()
+    assert reward[gap < 0.4].mean() > reward[gap > 1.2].mean() + 0.1
