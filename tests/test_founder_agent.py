@@ -150,3 +150,24 @@ def test_temporal_distance_ranks_states_nearer_the_goal_higher(trained):
     with torch.no_grad():
         reward = -distance(feats, goal.expand_as(feats)).numpy()
     assert reward[gap < 0.4].mean() > reward[gap > 1.2].mean() + 0.1
+
+
+def test_wm_clip_baseline_on_the_same_pretraining(trained, tmp_path):
+    agent, data, root = trained
+    baseline = Founder(
+        "reach",
+        vlm=agent.vlm,
+        preset="tiny",
+        run_dir=root / "run",
+        progress=False,
+        config=agent._config,
+        reward="wm_clip",
+    )
+    baseline.learn(data, get_task(TASK).prompt)  # adds only the reverse map and the policy
+    assert (root / "run" / "wm" / "grounding" / f"reverse-{agent.vlm_identity}").is_dir()
+    assert final_distance(baseline) < 0.6 * final_distance(None)
+    loaded = Founder.load(baseline.save(tmp_path / "clip"), progress=False)
+    obs = gym.make(get_task(TASK).env_id, **ENV).reset(seed=5)[0]
+    np.testing.assert_allclose(
+        baseline.predict(obs, deterministic=True)[0], loaded.predict(obs, deterministic=True)[0]
+    )

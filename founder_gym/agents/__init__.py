@@ -1,1 +1,5 @@
-"""Agents with stable-baselines3's ``learn``/``predict`` interface (FOUNDER and baselines)."""
+"""Agents with stable-baselines3's ``learn``/``predict``/``save``/``load`` interface."""
+
+from founder_gym.agents.founder import Founder
+
+__all__ = ["Founder"]

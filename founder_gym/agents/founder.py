@@ -34,7 +34,7 @@ from founder_gym.behavior.policy import GoalPolicy, PolicyState
 from founder_gym.data.dataset import OfflineDataset
 from founder_gym.data.storage import DatasetError
 
-REWARDS = ("temporal_distance", "cosine")
+REWARDS = ("temporal_distance", "cosine", "wm_clip")
 AGENT_FILE = "agent.json"
 
 
@@ -74,7 +74,9 @@ class Founder:
         env_id_or_domain: e.g. ``"cheetah"`` or ``"founder/cheetah-run-v0"``.
         vlm: a VLM name for :func:`founder_gym.vlm.load_vlm` or a loaded VLM.
         preset: ``tiny``, ``small`` or ``paper`` (every stage's sizes).
-        reward: ``temporal_distance`` (FOUNDER) or ``cosine`` (FOUNDER w/o TempD).
+        reward: ``temporal_distance`` (FOUNDER), ``cosine`` (FOUNDER w/o TempD) or
+            ``wm_clip`` (the WM-CLIP baseline: a reverse map to the VLM space, the prompt
+            embedding as the policy's goal).
         run_dir: where stages are stored (default ``runs/founder/{domain}-{preset}``).
         vlm_kwargs: passed to ``load_vlm`` (e.g. ``weights=...``).
         seed: seed of every stage.
@@ -149,7 +151,9 @@ class Founder:
         self.run.mkdir(parents=True, exist_ok=True)
         self._write_meta(data)
         pretrain_world_model(self.run, data, config, self.progress)
-        pretrain_grounding(self.run, data, self.vlm, config, self.progress)
+        pretrain_grounding(
+            self.run, data, self.vlm, config, self.progress, self.reward == "wm_clip"
+        )
         self._parts.clear()
         return self
 
@@ -206,6 +210,12 @@ class Founder:
         if total_steps is not None:
             config = replace(config, steps=total_steps)
         distance = load_distance(wm_dir) if self.reward == "temporal_distance" else None
+        reverse = None
+        if self.reward == "wm_clip":
+            from founder_gym.grounding.train import load_reverse
+
+            reverse = load_reverse(wm_dir, self.vlm.identity)
+            goal = embed  # WM-CLIP's policy is conditioned on the prompt embedding
         out = self.run / "behavior" / f"{self.reward}-{prompt_key(prompt)}"
         resume = (out / "checkpoint").exists()
         discrete = OfflineDataset(
@@ -217,13 +227,14 @@ class Founder:
             "vlm": self.vlm.identity,
             "discrete": discrete,
         }
-        goal_fn = fixed_goal(goal) if not config.goal_sample else _sampled_goal(mapping, embed)
+        sampled = config.goal_sample and self.reward != "wm_clip"
+        goal_fn = _sampled_goal(mapping, embed) if sampled else fixed_goal(goal)
         learner, _ = train_behavior(
             out,
             wm,
             states,
             goal_fn,
-            make_reward(self.reward, distance),
+            make_reward(self.reward, distance, reverse),
             config,
             meta,
             {"goal": goal, "embedding": embed},
@@ -245,7 +256,8 @@ class Founder:
         return self
 
     def _set_policy(self, wm, actor, goal, embed, mapping, config, discrete) -> None:
-        goal_fn = _sampled_goal(mapping, embed) if config.goal_sample else _fixed(goal)
+        sampled = config.goal_sample and self.reward != "wm_clip"
+        goal_fn = _sampled_goal(mapping, embed) if sampled else _fixed(goal)
         self.policy = GoalPolicy(wm, actor, goal_fn, config.goal_every, discrete, self.seed)
 
     # -- acting ---------------------------------------------------------------------------
@@ -319,7 +331,7 @@ class Founder:
             str(tmp / "mapping.safetensors"),
         )
         save_file(
-            {"goal": p["goal"].contiguous(), "embedding": p["embedding"].contiguous()},
+            {"goal": p["goal"].detach().clone(), "embedding": p["embedding"].detach().clone()},
             str(tmp / "goal.safetensors"),
         )
         from dataclasses import asdict
@@ -341,7 +353,7 @@ class Founder:
             "mapping": {"embed_dim": p["mapping"].embed_dim, "config": asdict(p["mapping"].config)},
             "behavior": asdict(p["behavior_config"]),
             "discrete": p["discrete"],
-            "feat_size": int(p["goal"].shape[-1]),
+            "feat_size": wm.config.feat_size,
         }
         (tmp / AGENT_FILE).write_text(json.dumps(meta, indent=2))
         if path.exists():
@@ -397,11 +409,15 @@ class Founder:
         )
         wm.load_state_dict(load_file(str(path / "world_model.safetensors")))
         config = BehaviorConfig(**meta["behavior"])
+        goals = load_file(str(path / "goal.safetensors"))
         learner = ImaginationLearner(
-            int(meta["feat_size"]), wm.action_dim, bool(meta["discrete"]), config
+            int(meta["feat_size"]),
+            wm.action_dim,
+            bool(meta["discrete"]),
+            config,
+            int(goals["goal"].shape[-1]),
         )
         learner.load_state_dict(load_file(str(path / "behavior.safetensors")))
-        goals = load_file(str(path / "goal.safetensors"))
         m = meta["mapping"]
         mapping = MappingFunction(int(m["embed_dim"]), wm.config, MappingConfig(**m["config"]))
         mapping.load_state_dict(load_file(str(path / "mapping.safetensors")))

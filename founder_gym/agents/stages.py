@@ -92,9 +92,18 @@ def pretrain_grounding(
     vlm: VideoLanguageModel,
     config: FounderConfig,
     progress: bool,
+    reverse: bool = False,
 ) -> None:
-    """Encode, embed, aligner, mapping and distance (each only if missing)."""
-    from founder_gym.grounding.train import distance_dir, mapping_dir, train_distance, train_mapping
+    """Encode, embed, aligner, mapping and distance (each only if missing); with
+    ``reverse`` also WM-CLIP's reverse map."""
+    from founder_gym.grounding.train import (
+        distance_dir,
+        mapping_dir,
+        reverse_dir,
+        train_distance,
+        train_mapping,
+        train_reverse,
+    )
     from founder_gym.vlm.aligner import AlignerConfig, save_aligner, train_aligner
     from founder_gym.vlm.embed import embed_dataset, load_embeddings
     from founder_gym.worldmodel.encode import encode_dataset
@@ -118,6 +127,11 @@ def pretrain_grounding(
     target = distance_dir(wm_dir)
     if not _done(target, config.distance.steps):
         train_distance(wm_dir, config.distance, resume=_started(target), progress=progress)
+    target = reverse_dir(wm_dir, vlm.identity)
+    if reverse and not _done(target, config.mapping.steps):
+        train_reverse(
+            wm_dir, vlm.identity, config.mapping, resume=_started(target), progress=progress
+        )
 
 
 def aligner_path(run: Path, vlm: VideoLanguageModel) -> Path:

@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass, fields, replace
 from typing import Any
 
-REWARDS = ("temporal_distance", "cosine")
+REWARDS = ("temporal_distance", "cosine", "wm_clip")
 
 
 @dataclass(frozen=True)
@@ -25,8 +25,9 @@ class BehaviorConfig:
         critic_bins: two-hot bins of the critic (symlog space, ``[-20, 20]``).
         slow_critic_fraction: EMA rate of the slow (target) critic, updated every step.
         return_norm_decay: EMA decay of the 5-95 percentile return range.
-        reward: ``temporal_distance`` (-D(z_t, z_g), FOUNDER) or ``cosine`` (cosine between
-            state and goal features: FOUNDER w/o TempD).
+        reward: ``temporal_distance`` (-D(z_t, z_g), FOUNDER), ``cosine`` (cosine between
+            state and goal features: FOUNDER w/o TempD) or ``wm_clip`` (cosine in VLM space
+            between a reverse map of the state and the prompt embedding).
         reward_norm: standardise rewards by running mean and std.
         min_std, max_std: std range of the continuous actor (tanh-squashed Gaussian).
         unimix: uniform mixture of the discrete actor.

@@ -49,19 +49,27 @@ class ImaginationLearner(nn.Module):
     """Actor, critic, slow critic and normalisers of one goal-conditioned policy.
 
     Args:
-        feat_size: world-model feature size ``F`` (state and goal alike).
+        feat_size: world-model feature size ``F``.
         action_dim: ``A``.
         discrete: one-hot actions.
         config: behaviour settings.
+        goal_size: size ``G`` of the goal vector (default ``F``: a goal state; WM-CLIP's
+            goal is the prompt's VLM embedding).
     """
 
     def __init__(
-        self, feat_size: int, action_dim: int, discrete: bool, config: BehaviorConfig
+        self,
+        feat_size: int,
+        action_dim: int,
+        discrete: bool,
+        config: BehaviorConfig,
+        goal_size: int | None = None,
     ) -> None:
         super().__init__()
         self.config = config
-        self.actor = Actor(2 * feat_size, action_dim, discrete, config)
-        self.critic = Critic(2 * feat_size, config)
+        self.goal_size = goal_size or feat_size
+        self.actor = Actor(feat_size + self.goal_size, action_dim, discrete, config)
+        self.critic = Critic(feat_size + self.goal_size, config)
         self.slow_critic = copy.deepcopy(self.critic)
         freeze(self.slow_critic)
         self.moments = Moments(config.return_norm_decay)
@@ -74,7 +82,7 @@ class ImaginationLearner(nn.Module):
         )
 
     def imagine(self, wm: WorldModel, start: State, goal: torch.Tensor) -> dict[str, torch.Tensor]:
-        """Roll out ``H`` steps from ``(N,)`` start states toward ``(N, F)`` goals.
+        """Roll out ``H`` steps from ``(N,)`` start states toward ``(N, G)`` goals.
 
         Returns ``feat`` ``(N, H + 1, F)``, ``logp`` and ``entropy`` ``(N, H)``."""
         state, feats, logps, ents = start, [start.feat], [], []

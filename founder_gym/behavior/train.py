@@ -54,14 +54,23 @@ class _Optimizers:
         self.learner.load_optimizer_state(state)
 
 
-def make_reward(kind: str, distance: torch.nn.Module | None) -> RewardFn:
-    """The reward function of ``kind`` (``temporal_distance`` needs the predictor)."""
+def make_reward(
+    kind: str, distance: torch.nn.Module | None = None, reverse: torch.nn.Module | None = None
+) -> RewardFn:
+    """The reward function of ``kind``: ``temporal_distance`` (needs the predictor),
+    ``cosine`` or ``wm_clip`` (needs the reverse map; goals are prompt embeddings)."""
     if kind == "temporal_distance":
         if distance is None:
             raise ValueError("the temporal-distance reward needs a trained distance predictor")
         return temporal_distance_reward(freeze(distance))
     if kind == "cosine":
         return cosine_reward
+    if kind == "wm_clip":
+        if reverse is None:
+            raise ValueError("the WM-CLIP reward needs a trained reverse map")
+        from founder_gym.grounding.reverse import wm_clip_reward
+
+        return wm_clip_reward(freeze(reverse))
     raise ValueError(f"unknown reward {kind!r}")
 
 
@@ -105,19 +114,20 @@ def train_behavior(
     out = Path(out)
     freeze(wm)
     torch.manual_seed(config.seed)
+    goal_size = int(goal_fn(1, torch.Generator().manual_seed(0)).shape[-1])
     learner = ImaginationLearner(
-        states.feat_size, wm.action_dim, meta.get("discrete", False), config
+        states.feat_size, wm.action_dim, meta.get("discrete", False), config, goal_size
     )
     step = 0
     if resume:
         step = int(load_training_state(out, learner, _Optimizers(learner))["step"])
-    elif (out / "config.json").exists():
+    elif (out / "checkpoint").exists():
         raise FileExistsError(
             f"{out} already holds a policy; pass resume=True (--resume) or remove it"
         )
     else:
         write_run_config(out, {**meta, "config": asdict(config)})
-        save_file({k: v.contiguous() for k, v in goal_tensors.items()}, str(out / GOAL_FILE))
+        save_file({k: v.detach().clone() for k, v in goal_tensors.items()}, str(out / GOAL_FILE))
     from torch.utils.tensorboard import SummaryWriter
 
     writer = SummaryWriter(str(out / "tb"), purge_step=step)
@@ -157,6 +167,9 @@ def load_behavior(
     meta = read_run_config(out)
     read_state(out)
     config = BehaviorConfig(**meta["config"])
-    learner = ImaginationLearner(feat_size, action_dim, meta.get("discrete", False), config)
+    goals = load_file(str(out / GOAL_FILE))
+    learner = ImaginationLearner(
+        feat_size, action_dim, meta.get("discrete", False), config, int(goals["goal"].shape[-1])
+    )
     learner.load_state_dict(load_file(str(out / CHECKPOINT_DIR / WEIGHTS_FILE)))
-    return learner.eval(), meta, load_file(str(out / GOAL_FILE))
+    return learner.eval(), meta, goals

@@ -48,6 +48,10 @@ def mapping_dir(run: str | Path, vlm_identity: str) -> Path:
     return Path(run) / GROUNDING_DIR / f"mapping-{vlm_identity}"
 
 
+def reverse_dir(run: str | Path, vlm_identity: str) -> Path:
+    return Path(run) / GROUNDING_DIR / f"reverse-{vlm_identity}"
+
+
 def load_states(run: str | Path) -> tuple[EncodedStates, OfflineDataset, WorldModelConfig]:
     """The encoded states of the dataset a world-model run trained on."""
     from founder_gym.worldmodel.encode import load_encoded
@@ -82,7 +86,7 @@ def fit(
     step = 0
     if resume:
         step = int(load_training_state(out, module, optimizer)["step"])
-    elif (out / "config.json").exists():
+    elif (out / "checkpoint").exists():
         raise FileExistsError(f"{out} already holds a trained module; pass --resume or remove it")
     else:
         write_run_config(out, meta)
@@ -132,6 +136,98 @@ def _rows(
     )
 
 
+def _paired(
+    run: str | Path, vlm_identity: str
+) -> tuple[EncodedStates, torch.Tensor, int, WorldModelConfig]:
+    """Encoded states, the flat ``(R, E)`` clip embeddings of the same rows, clip length."""
+    from founder_gym.vlm.embed import MANIFEST, cache_dir, load_embeddings
+
+    states, dataset, wm = load_states(run)
+    embed = torch.cat(load_embeddings(dataset.root, vlm_identity))
+    manifest = json.loads((cache_dir(dataset.root, vlm_identity) / MANIFEST).read_text())
+    if len(embed) != len(states):
+        raise ValueError(
+            f"{len(embed)} embeddings but {len(states)} encoded states in {dataset.root}"
+        )
+    return states, embed, int(manifest["frames"]), wm
+
+
+def train_reverse(
+    run: str | Path,
+    vlm_identity: str,
+    config: MappingConfig | None = None,
+    resume: bool = False,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Train WM-CLIP's reverse map R(z) -> e (MSE). Returns the held-out mean cosine."""
+    from founder_gym.grounding.reverse import ReverseMap
+
+    out = reverse_dir(run, vlm_identity)
+    if resume:
+        config = MappingConfig(**read_run_config(out)["config"])
+    config = config or MappingConfig()
+    states, embed, frames, _ = _paired(run, vlm_identity)
+    train_rows, held_rows, _, _ = _rows(states, config.holdout_every, frames - 1)
+    torch.manual_seed(config.seed)
+    module = ReverseMap(states.feat_size, embed.shape[1], config)
+
+    def batch_loss(index: int) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+        rng = np.random.default_rng((config.seed, index))
+        gen = torch.Generator().manual_seed(int(rng.integers(2**31)))
+        rows = train_rows[torch.from_numpy(rng.integers(0, len(train_rows), config.batch_size))]
+        return module.loss(states.features(rows, generator=gen), embed[rows])
+
+    meta = {
+        "kind": "reverse",
+        "vlm": vlm_identity,
+        "embed_dim": int(embed.shape[1]),
+        "feat_size": states.feat_size,
+        "config": asdict(config),
+    }
+    fit(
+        module,
+        batch_loss,
+        out,
+        meta,
+        config.steps,
+        config.lr,
+        config.checkpoint_every,
+        config.log_every,
+        resume,
+        "reverse map",
+        progress,
+    )
+    with torch.no_grad():
+        module.eval()
+        pick = held_rows[:4096]
+        _, metrics = module.loss(states.features(pick, sample=False), embed[pick])
+    result = {"pairs": len(pick), "held_out_cosine": float(metrics["cosine"])}
+    (out / "diagnostic.json").write_text(json.dumps(result, indent=2))
+    return result
+
+
+def load_reverse(run: str | Path, vlm_identity: str) -> Any:
+    """The trained WM-CLIP reverse map of a run for a VLM.
+
+    Raises:
+        CheckpointError: not trained.
+    """
+    from safetensors.torch import load_file
+
+    from founder_gym.grounding.reverse import ReverseMap
+
+    out = reverse_dir(run, vlm_identity)
+    try:
+        meta = read_run_config(out)
+    except CheckpointError as error:
+        raise CheckpointError(f"no WM-CLIP reverse map for {vlm_identity} in {run}") from error
+    module = ReverseMap(
+        int(meta["feat_size"]), int(meta["embed_dim"]), MappingConfig(**meta["config"])
+    )
+    module.load_state_dict(load_file(str(out / "checkpoint" / "model.safetensors")))
+    return module.eval()
+
+
 def train_mapping(
     run: str | Path,
     vlm_identity: str,
@@ -141,22 +237,11 @@ def train_mapping(
 ) -> dict[str, Any]:
     """Train Q(z | e) on the run's encoded states paired with the dataset's cached clip
     embeddings of ``vlm_identity``. Returns the held-out diagnostic."""
-    from founder_gym.vlm.embed import MANIFEST, cache_dir, load_embeddings
-
     out = mapping_dir(run, vlm_identity)
     if resume:
         config = MappingConfig(**read_run_config(out)["config"])
     config = config or MappingConfig()
-    states, dataset, wm = load_states(run)
-    embeddings = load_embeddings(dataset.root, vlm_identity)
-    frames = int(
-        json.loads((cache_dir(dataset.root, vlm_identity) / MANIFEST).read_text())["frames"]
-    )
-    embed = torch.cat(embeddings)
-    if len(embed) != len(states):
-        raise ValueError(
-            f"{len(embed)} embeddings but {len(states)} encoded states in {dataset.root}"
-        )
+    states, embed, frames, wm = _paired(run, vlm_identity)
     train_rows, held_rows, _, _ = _rows(states, config.holdout_every, frames - 1)
     torch.manual_seed(config.seed)
     module = MappingFunction(embed.shape[1], wm, config)
