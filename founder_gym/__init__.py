@@ -11,6 +11,7 @@ import os
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 
+from founder_gym.eval.evaluate import evaluate
 from founder_gym.registry import register_all, registered_ids
 from founder_gym.tasks import TASKS, TaskSpec, get_task, normalized_score, tasks_of_domain
 
@@ -22,6 +23,7 @@ __all__ = [
     "TASKS",
     "TaskSpec",
     "__version__",
+    "evaluate",
     "get_task",
     "normalized_score",
     "registered_ids",

@@ -171,3 +171,23 @@ def test_wm_clip_baseline_on_the_same_pretraining(trained, tmp_path):
     np.testing.assert_allclose(
         baseline.predict(obs, deterministic=True)[0], loaded.predict(obs, deterministic=True)[0]
     )
+
+
+def test_one_evaluation_for_founder_and_random(trained, tmp_path):
+    import founder_gym
+    from founder_gym.eval.evaluate import RandomPolicy
+
+    agent, _, _ = trained
+    agent.learn_prompt(corner_video())  # done before: resumes at its last step, no training
+    env_id = get_task(TASK).env_id
+    a = founder_gym.evaluate(agent, env_id, n_episodes=3, env_kwargs=ENV, video_dir=tmp_path)
+    b = founder_gym.evaluate(agent, env_id, n_episodes=3, env_kwargs=ENV)
+    assert a["returns"] == b["returns"] and len(a["normalized"]) == 3
+    assert a["video"] and (tmp_path / "reach-top-left-seed0.gif").exists()
+    space = gym.make(env_id).action_space
+    r1 = founder_gym.evaluate(RandomPolicy(space, 1), env_id, n_episodes=3, env_kwargs=ENV)
+    r2 = founder_gym.evaluate(RandomPolicy(space, 1), env_id, n_episodes=3, env_kwargs=ENV)
+    assert r1["returns"] == r2["returns"]
+    assert a["mean_normalized"] > r1["mean_normalized"]
+    with pytest.raises(ValueError, match="n_episodes"):
+        founder_gym.evaluate(agent, env_id, n_episodes=0)

@@ -1,0 +1,134 @@
+"""One evaluation protocol for every agent with stable-baselines3's ``predict``.
+
+``evaluate(policy, env_id)`` runs ``n_episodes`` episodes side by side in a synchronous
+gymnasium vector env (episode ``i`` reset with seed ``seed + i``), calls
+``policy.predict(obs, state, episode_start, deterministic)`` on the batched observations
+and scores each first episode with the task's ground-truth reward, whatever prompt the
+agent is told.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from founder_gym.tasks import episode_score, get_task, normalized_score
+
+
+class RandomPolicy:
+    """Uniform random actions behind SB3's ``predict`` signature (seeded)."""
+
+    def __init__(self, action_space: gym.Space, seed: int = 0) -> None:
+        self.action_space = action_space
+        self.action_space.seed(seed)
+
+    def predict(
+        self,
+        observation: Any,
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+    ) -> tuple[np.ndarray, None]:
+        image = observation["image"] if isinstance(observation, dict) else observation
+        n = len(image) if np.ndim(image) == 4 else 1
+        actions = np.stack([self.action_space.sample() for _ in range(n)])
+        return (actions if np.ndim(image) == 4 else actions[0]), None
+
+
+def evaluate(
+    policy: Any,
+    env_id: str,
+    prompt: str | np.ndarray | None = None,
+    n_episodes: int = 10,
+    seed: int = 0,
+    video_dir: str | Path | None = None,
+    deterministic: bool = True,
+    env_kwargs: dict[str, Any] | None = None,
+    observation_fn: Callable[[Any], Any] | None = None,
+    max_steps: int | None = None,
+) -> dict[str, Any]:
+    """Evaluate ``policy`` on ``env_id``.
+
+    Args:
+        policy: anything with ``predict(obs, state, episode_start, deterministic)``.
+        env_id: a founder-gym id (its ground-truth reward scores the episodes).
+        prompt: what the agent is told (text or an ``(8, H, W, 3)`` video), default the
+            task's own prompt.
+        n_episodes: episodes, run in parallel.
+        seed: episode ``i`` resets with ``seed + i``.
+        video_dir: write one GIF of all episodes side by side there.
+        deterministic: passed to ``predict``.
+        env_kwargs: passed to ``gym.make``.
+        observation_fn: maps the env's batched observation to what ``policy`` takes (e.g.
+            the wrapper an SB3 model was trained with).
+        max_steps: stop after this many steps (default: the task's episode length).
+
+    Returns:
+        ``returns``, ``normalized`` and ``success`` (one per episode; success is ``None``
+        for tasks without it), their means ``mean_return``, ``mean_normalized``,
+        ``success_rate``, and ``video`` (the GIF's path or None).
+
+    Raises:
+        ValueError: ``n_episodes < 1`` or an unknown env id.
+    """
+    if n_episodes < 1:
+        raise ValueError(f"n_episodes must be >= 1, got {n_episodes}")
+    spec = get_task(env_id)
+    env_id = f"founder/{spec.name}-v0"
+    kwargs = dict(env_kwargs or {})
+    envs = gym.vector.SyncVectorEnv([lambda: gym.make(env_id, **kwargs)] * n_episodes)
+    options = (
+        None
+        if prompt is None
+        else ({"prompt": prompt} if isinstance(prompt, str) else {"prompt_video": prompt})
+    )
+    obs, _ = envs.reset(seed=[seed + i for i in range(n_episodes)], options=options)
+    returns = np.zeros(n_episodes)
+    success: list[bool | None] = [None] * n_episodes
+    done = np.zeros(n_episodes, bool)
+    start = np.ones(n_episodes, bool)
+    state = None
+    frames: list[np.ndarray] = []
+    limit = max_steps or spec.episode_steps
+    for _ in range(limit):
+        if video_dir is not None:
+            frames.append(np.where(done[:, None, None, None], 0, obs["image"]).astype(np.uint8))
+        action, state = policy.predict(
+            observation_fn(obs) if observation_fn else obs, state, start, deterministic
+        )
+        obs, reward, term, trunc, info = envs.step(action)
+        returns += np.where(done, 0.0, reward)
+        if "success" in info:
+            for i in np.flatnonzero(~done):
+                success[i] = bool(success[i]) or bool(info["success"][i])
+        done |= term | trunc
+        start = np.zeros(n_episodes, bool)
+        if done.all():
+            break
+    envs.close()
+    scores = [episode_score(env_id, r, bool(s)) for r, s in zip(returns, success, strict=True)]
+    normalized = [normalized_score(env_id, s) for s in scores]
+    video = None
+    if video_dir is not None and frames:
+        from founder_gym.eval.media import video_grid, write_gif
+
+        grid = video_grid(
+            [np.stack([f[i] for f in frames]) for i in range(n_episodes)],
+            columns=min(n_episodes, 5),
+        )
+        video = write_gif(Path(video_dir) / f"{spec.name}-seed{seed}.gif", grid, fps=20)
+    has_success = any(s is not None for s in success)
+    return {
+        "env_id": env_id,
+        "returns": returns.tolist(),
+        "normalized": normalized,
+        "success": success,
+        "mean_return": float(returns.mean()),
+        "mean_normalized": float(np.mean(normalized)),
+        "success_rate": float(np.mean([bool(s) for s in success])) if has_success else None,
+        "video": str(video) if video else None,
+    }
