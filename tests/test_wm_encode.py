@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 import torch
 
@@ -53,6 +54,23 @@ def test_encoding_is_reproducible_and_chunking_does_not_matter(trained):
     pieces = encode_episode(model, dataset, 1, chunk=7)
     torch.testing.assert_close(whole["deter"], pieces["deter"])
     torch.testing.assert_close(whole["probs"], pieces["probs"])
+    from founder_gym.worldmodel.encode import encode_episodes
+
+    together = encode_episodes(model, dataset, [0, 1, 2, 3])
+    torch.testing.assert_close(together[1]["deter"], whole["deter"], atol=1e-5, rtol=1e-5)
+    with pytest.raises(ValueError, match="one length"):
+        encode_episodes(model, _uneven(dataset.root.parent), [0, 1])
+
+
+def _uneven(root):
+    from founder_gym.data.storage import DatasetWriter
+    from tests.toy_data import ACTION_SPACE, square_episode
+
+    rng = np.random.default_rng(0)
+    writer = DatasetWriter.open(root / "uneven-v0", "reach", SIZE, ACTION_SPACE)
+    writer.write(square_episode(5, rng, SIZE))
+    writer.write(square_episode(6, rng, SIZE))
+    return OfflineDataset(root / "uneven-v0")
 
 
 def test_encode_refuses_another_domain_and_missing_runs(trained, tmp_path):

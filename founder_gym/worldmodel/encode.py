@@ -8,8 +8,8 @@ the whole episode (in chunks of ``chunk`` steps, carrying the state) and stores:
         probs  float16 (N + 1, stoch, classes)   posterior class probabilities of s_t
     RUN/encoded/{dataset name}/manifest.json     weights hash, per-episode fingerprints
 
-The stochastic input of the next step is a sample from a generator seeded per episode, so
-encoding is reproducible. An episode is encoded again when its file or the weights change.
+The stochastic input of the next step is the posterior's mode, so encoding is deterministic
+and independent of batching. An episode is encoded again when its file or the weights change.
 """
 
 from __future__ import annotations
@@ -29,6 +29,7 @@ from founder_gym.worldmodel.rssm import State
 
 ENCODED_DIR = "encoded"
 MANIFEST = "manifest.json"
+ENCODE_BATCH = 32
 
 
 def encoded_dir(run: str | Path, dataset: OfflineDataset) -> Path:
@@ -37,14 +38,22 @@ def encoded_dir(run: str | Path, dataset: OfflineDataset) -> Path:
 
 
 @torch.no_grad()
-def encode_episode(
-    model: torch.nn.Module, dataset: OfflineDataset, index: int, chunk: int = 256, seed: int = 0
-) -> dict[str, torch.Tensor]:
-    """``deter`` ``(N + 1, deter)`` and ``probs`` ``(N + 1, stoch, classes)`` of one episode."""
-    steps = dataset.steps(index)
-    images = torch.from_numpy(np.array(steps["image"]))[None]
-    actions = torch.from_numpy(steps["action"])[None]
-    is_first = torch.from_numpy(steps["is_first"])[None]
+def encode_episodes(
+    model: torch.nn.Module, dataset: OfflineDataset, indices: list[int], chunk: int = 256
+) -> list[dict[str, torch.Tensor]]:
+    """Encode episodes of one length together (a batch of ``len(indices)`` sequences).
+
+    Returns per episode ``deter`` ``(N + 1, deter)`` and ``probs`` ``(N + 1, stoch, classes)``.
+    The stochastic input of each next step is the posterior's mode, so the result does not
+    depend on the batch or the chunking.
+    """
+    lengths = {int(dataset.lengths[i]) for i in indices}
+    if len(lengths) != 1:
+        raise ValueError(f"encode_episodes needs episodes of one length, got {sorted(lengths)}")
+    parts = [dataset.steps(i) for i in indices]
+    images = torch.from_numpy(np.stack([p["image"] for p in parts]))
+    actions = torch.from_numpy(np.stack([p["action"] for p in parts]))
+    is_first = torch.from_numpy(np.stack([p["is_first"] for p in parts]))
     if images.shape[-2] != model.config.image_size:
         raise ValueError(
             f"{dataset.root}: images are {images.shape[-2]} pixels, the world model's "
@@ -52,23 +61,33 @@ def encode_episode(
         )
     state: State | None = None
     deter, probs = [], []
-    with torch.random.fork_rng():
-        torch.manual_seed(seed * 1_000_003 + index)
-        for start in range(0, images.shape[1], chunk):
-            window = slice(start, start + chunk)
-            post, _ = model.observe(
-                images[:, window], actions[:, window], is_first[:, window], state
-            )
-            state = post.index(slice(None), -1)
-            deter.append(post.deter[0])
-            probs.append(post.probs[0])
-    return {"deter": torch.cat(deter).float(), "probs": torch.cat(probs).to(torch.float16)}
+    for start in range(0, images.shape[1], chunk):
+        window = slice(start, start + chunk)
+        post, _ = model.observe(
+            images[:, window], actions[:, window], is_first[:, window], state, sample=False
+        )
+        state = post.index(slice(None), -1)
+        deter.append(post.deter)
+        probs.append(post.probs)
+    deter_all, probs_all = torch.cat(deter, 1).float(), torch.cat(probs, 1).to(torch.float16)
+    return [{"deter": deter_all[k], "probs": probs_all[k]} for k in range(len(indices))]
+
+
+def encode_episode(
+    model: torch.nn.Module, dataset: OfflineDataset, index: int, chunk: int = 256
+) -> dict[str, torch.Tensor]:
+    """``deter`` ``(N + 1, deter)`` and ``probs`` ``(N + 1, stoch, classes)`` of one episode."""
+    return encode_episodes(model, dataset, [index], chunk)[0]
 
 
 def encode_dataset(
-    run: str | Path, dataset: OfflineDataset | str | Path, progress: bool = True
+    run: str | Path,
+    dataset: OfflineDataset | str | Path,
+    progress: bool = True,
+    batch: int = ENCODE_BATCH,
 ) -> tuple[Path, int]:
-    """Encode every episode of ``dataset`` that is missing or outdated.
+    """Encode every episode of ``dataset`` that is missing or outdated, ``batch`` episodes
+    of one length at a time.
 
     Returns:
         The output directory and the number of episodes encoded by this call.
@@ -95,14 +114,19 @@ def encode_dataset(
         unit="step",
         disable=not progress,
     )
+    groups: dict[int, list[int]] = {}
     for i in todo:
-        save_file(encode_episode(model, data, i), str(out / f"{i}.safetensors"))
-        episodes[str(i)] = data.episode_fingerprint(i)
+        groups.setdefault(int(data.lengths[i]), []).append(i)
+    batches = [g[k : k + batch] for g in groups.values() for k in range(0, len(g), batch)]
+    for indices in batches:
+        for i, tensors in zip(indices, encode_episodes(model, data, indices), strict=True):
+            save_file(tensors, str(out / f"{i}.safetensors"))
+            episodes[str(i)] = data.episode_fingerprint(i)
+            bar.update(int(data.lengths[i]) + 1)
         atomic_write_json(
             manifest_path,
             {"weights": weights, "dataset": str(data.root.resolve()), "episodes": episodes},
         )
-        bar.update(int(data.lengths[i]) + 1)
     bar.close()
     torch.set_grad_enabled(True)
     return out, len(todo)
