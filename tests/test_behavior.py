@@ -158,3 +158,35 @@ def test_cosine_reward_and_start_states():
     torch.testing.assert_close(r[:, 0], torch.ones(2))
     learner = ImaginationLearner(8, 2, False, behavior_preset("tiny"))
     assert sum(p.requires_grad for p in learner.slow_critic.parameters()) == 0
+
+
+def test_a_behaviour_step_trains_only_the_actor_and_critic():
+    from founder_gym.grounding.config import DistanceConfig
+    from founder_gym.grounding.distance import TemporalDistance
+    from founder_gym.worldmodel import WorldModel
+
+    wm = WorldModel(preset("tiny", image_size=SIZE).model, 2)
+    feat = wm.config.feat_size
+    distance = TemporalDistance(feat, DistanceConfig(units=16, layers=1, bins=11))
+    frozen = {n: p.clone() for n, p in [*wm.named_parameters(), *distance.named_parameters()]}
+    learner = ImaginationLearner(feat, 2, False, behavior_preset("tiny"))
+    actor0 = [p.clone() for p in learner.actor.parameters()]
+    critic0 = [p.clone() for p in learner.critic.parameters()]
+    c = wm.config
+    start = start_states(
+        torch.zeros(8, c.deter), torch.full((8, c.stoch, c.classes), 1 / c.classes)
+    )
+    reward = make_reward("temporal_distance", distance)
+    from founder_gym.behavior.learner import freeze
+
+    freeze(wm)
+    learner.train_step(wm, start, torch.randn(8, feat), reward)
+    learner.train_step(wm, start, torch.randn(8, feat), reward)
+    for name, p in [*wm.named_parameters(), *distance.named_parameters()]:
+        assert torch.equal(p, frozen[name]), name
+    assert any(
+        not torch.equal(a, b) for a, b in zip(actor0, learner.actor.parameters(), strict=True)
+    )
+    assert any(
+        not torch.equal(a, b) for a, b in zip(critic0, learner.critic.parameters(), strict=True)
+    )

@@ -191,3 +191,21 @@ def test_one_evaluation_for_founder_and_random(trained, tmp_path):
     assert a["mean_normalized"] > r1["mean_normalized"]
     with pytest.raises(ValueError, match="n_episodes"):
         founder_gym.evaluate(agent, env_id, n_episodes=0)
+
+
+def test_genrl_tempd_baseline_runs_on_the_same_pretraining(trained):
+    agent, data, root = trained
+    baseline = Founder(
+        "reach",
+        vlm=agent.vlm,
+        preset="tiny",
+        run_dir=root / "run",
+        progress=False,
+        config=agent._config,
+        reward="genrl_tempd",
+    )
+    baseline.learn(data, corner_video())
+    grounding = root / "run" / "wm" / "grounding"
+    assert (grounding / f"connector-{agent.vlm_identity}").is_dir()
+    assert (grounding / "distance-stoch").is_dir()
+    assert final_distance(baseline) < 0.8 * final_distance(None)

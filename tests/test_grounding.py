@@ -144,3 +144,36 @@ def test_config_validation_and_presets():
     assert grounding_preset("small")[0].ensemble == 5
     with pytest.raises(ValueError, match="unknown grounding preset"):
         grounding_preset("large")
+
+
+def test_aligned_reward_picks_the_best_cyclic_shift():
+    from founder_gym.grounding.connector import aligned_reward
+
+    scores = torch.zeros(1, 3, 4)
+    # Imagined step t matches target step (t + 2) mod 4.
+    for t in range(3):
+        scores[0, t, (t + 2) % 4] = 1.0
+    torch.testing.assert_close(aligned_reward(scores), torch.ones(1, 3))
+    scores[0, 0, 0] = 0.5  # a lone better match elsewhere does not change the alignment
+    torch.testing.assert_close(aligned_reward(scores), torch.ones(1, 3))
+
+
+def test_connector_learns_a_sequence():
+    from founder_gym.grounding.connector import Connector
+
+    config = MappingConfig(units=64, layers=1)
+    conn = Connector(6, WM, config, length=4)
+    target = torch.full((2, 4, WM.stoch, WM.classes), 0.02)
+    target[..., 0] = 0.94
+    embed = torch.randn(2, 6)
+    opt = torch.optim.Adam(conn.parameters(), 3e-3)
+    first = float(conn.loss(embed, target)[0])
+    for _ in range(150):
+        loss, _ = conn.loss(embed, target)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    assert float(loss) < 0.2 * first
+    seq = conn.sequence(embed)
+    assert seq.shape == (2, 4, WM.stoch * WM.classes)
+    assert (seq.reshape(2, 4, WM.stoch, WM.classes)[..., 0] > 0.8).all()

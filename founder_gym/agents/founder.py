@@ -34,7 +34,8 @@ from founder_gym.behavior.policy import GoalPolicy, PolicyState
 from founder_gym.data.dataset import OfflineDataset
 from founder_gym.data.storage import DatasetError
 
-REWARDS = ("temporal_distance", "cosine", "wm_clip")
+REWARDS = ("temporal_distance", "cosine", "wm_clip", "genrl", "genrl_tempd")
+GENRL = ("genrl", "genrl_tempd")
 AGENT_FILE = "agent.json"
 
 
@@ -76,7 +77,10 @@ class Founder:
         preset: ``tiny``, ``small`` or ``paper`` (every stage's sizes).
         reward: ``temporal_distance`` (FOUNDER), ``cosine`` (FOUNDER w/o TempD) or
             ``wm_clip`` (the WM-CLIP baseline: a reverse map to the VLM space, the prompt
-            embedding as the policy's goal).
+            embedding as the policy's goal), ``genrl`` (GenRL: a connector from the prompt
+            embedding to an 8-step target sequence of stochastic states, best-aligned
+            cosine reward) or ``genrl_tempd`` (GenRL with a temporal distance over
+            stochastic states in place of the cosine).
         run_dir: where stages are stored (default ``runs/founder/{domain}-{preset}``).
         vlm_kwargs: passed to ``load_vlm`` (e.g. ``weights=...``).
         seed: seed of every stage.
@@ -151,9 +155,7 @@ class Founder:
         self.run.mkdir(parents=True, exist_ok=True)
         self._write_meta(data)
         pretrain_world_model(self.run, data, config, self.progress)
-        pretrain_grounding(
-            self.run, data, self.vlm, config, self.progress, self.reward == "wm_clip"
-        )
+        pretrain_grounding(self.run, data, self.vlm, config, self.progress, self.reward)
         self._parts.clear()
         return self
 
@@ -216,6 +218,20 @@ class Founder:
 
             reverse = load_reverse(wm_dir, self.vlm.identity)
             goal = embed  # WM-CLIP's policy is conditioned on the prompt embedding
+        if self.reward in GENRL:
+            from founder_gym.grounding.connector import genrl_reward
+            from founder_gym.grounding.train_genrl import load_connector
+
+            target = load_connector(wm_dir, self.vlm.identity).sequence(embed)
+            stoch_distance = (
+                load_distance(wm_dir, stoch_only=True) if self.reward == "genrl_tempd" else None
+            )
+            if stoch_distance is not None:
+                from founder_gym.behavior.learner import freeze
+
+                freeze(stoch_distance)
+            genrl = genrl_reward(target, wm.config.deter, stoch_distance)
+            goal = target.mean(1)  # the policy is conditioned on the target's mean state
         out = self.run / "behavior" / f"{self.reward}-{prompt_key(prompt)}"
         resume = (out / "checkpoint").exists()
         discrete = OfflineDataset(
@@ -227,14 +243,14 @@ class Founder:
             "vlm": self.vlm.identity,
             "discrete": discrete,
         }
-        sampled = config.goal_sample and self.reward != "wm_clip"
+        sampled = config.goal_sample and self.reward in ("temporal_distance", "cosine")
         goal_fn = _sampled_goal(mapping, embed) if sampled else fixed_goal(goal)
         learner, _ = train_behavior(
             out,
             wm,
             states,
             goal_fn,
-            make_reward(self.reward, distance, reverse),
+            genrl if self.reward in GENRL else make_reward(self.reward, distance, reverse),
             config,
             meta,
             {"goal": goal, "embedding": embed},
@@ -256,7 +272,7 @@ class Founder:
         return self
 
     def _set_policy(self, wm, actor, goal, embed, mapping, config, discrete) -> None:
-        sampled = config.goal_sample and self.reward != "wm_clip"
+        sampled = config.goal_sample and self.reward in ("temporal_distance", "cosine")
         goal_fn = _sampled_goal(mapping, embed) if sampled else _fixed(goal)
         self.policy = GoalPolicy(wm, actor, goal_fn, config.goal_every, discrete, self.seed)
 

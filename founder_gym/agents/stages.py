@@ -92,10 +92,13 @@ def pretrain_grounding(
     vlm: VideoLanguageModel,
     config: FounderConfig,
     progress: bool,
-    reverse: bool = False,
+    reward: str = "temporal_distance",
 ) -> None:
-    """Encode, embed, aligner, mapping and distance (each only if missing); with
-    ``reverse`` also WM-CLIP's reverse map."""
+    """Encode, embed, aligner, mapping and distance (each only if missing), and what the
+    baseline ``reward`` needs: WM-CLIP's reverse map, GenRL's connector, GenRL-TempD's
+    distance over stochastic states."""
+    from dataclasses import replace
+
     from founder_gym.grounding.train import (
         distance_dir,
         mapping_dir,
@@ -104,6 +107,7 @@ def pretrain_grounding(
         train_mapping,
         train_reverse,
     )
+    from founder_gym.grounding.train_genrl import connector_dir, train_connector
     from founder_gym.vlm.aligner import AlignerConfig, save_aligner, train_aligner
     from founder_gym.vlm.embed import embed_dataset, load_embeddings
     from founder_gym.worldmodel.encode import encode_dataset
@@ -127,8 +131,17 @@ def pretrain_grounding(
     target = distance_dir(wm_dir)
     if not _done(target, config.distance.steps):
         train_distance(wm_dir, config.distance, resume=_started(target), progress=progress)
+    if reward in ("genrl", "genrl_tempd"):
+        target = connector_dir(wm_dir, vlm.identity)
+        if not _done(target, config.mapping.steps):
+            train_connector(wm_dir, vlm.identity, config.mapping, _started(target), progress)
+    if reward == "genrl_tempd":
+        stoch = replace(config.distance, stoch_only=True)
+        target = distance_dir(wm_dir, stoch_only=True)
+        if not _done(target, stoch.steps):
+            train_distance(wm_dir, stoch, resume=_started(target), progress=progress)
     target = reverse_dir(wm_dir, vlm.identity)
-    if reverse and not _done(target, config.mapping.steps):
+    if reward == "wm_clip" and not _done(target, config.mapping.steps):
         train_reverse(
             wm_dir, vlm.identity, config.mapping, resume=_started(target), progress=progress
         )

@@ -79,11 +79,13 @@ class DistanceConfig:
         negative_fraction: share of each batch drawn from two different episodes (target 1).
         goal_probs_fraction: share of pairs whose goal side is given as class probabilities
             instead of a one-hot sample (goals from the mapping function are means).
+        stoch_only: predict from the stochastic parts only (GenRL-TempD's variant).
         steps, batch_size, lr, checkpoint_every, log_every, holdout_every, seed: training.
     """
 
     units: int = 512
     layers: int = 3
+    stoch_only: bool = False
     bins: int = 51
     seq_len: int = 64
     negative_fraction: float = 0.25

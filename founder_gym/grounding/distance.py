@@ -103,6 +103,9 @@ class PairSampler:
         goal_sample = s.features(rows_b, sample=True, generator=gen)
         goal_mean = s.features(rows_b, sample=False)
         goal = torch.where(as_probs[:, None], goal_mean, goal_sample)
+        if c.stoch_only:  # GenRL-TempD: visual (stochastic) states only
+            deter = s.deter.shape[1]
+            state, goal = state[:, deter:], goal[:, deter:]
         positive = torch.cat(
             [torch.ones(n_pos, dtype=torch.bool), torch.zeros(n_neg, dtype=torch.bool)]
         )

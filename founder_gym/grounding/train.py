@@ -40,8 +40,8 @@ from founder_gym.worldmodel.config import WorldModelConfig, model_config_from_di
 GROUNDING_DIR = "grounding"
 
 
-def distance_dir(run: str | Path) -> Path:
-    return Path(run) / GROUNDING_DIR / "distance"
+def distance_dir(run: str | Path, stoch_only: bool = False) -> Path:
+    return Path(run) / GROUNDING_DIR / ("distance-stoch" if stoch_only else "distance")
 
 
 def mapping_dir(run: str | Path, vlm_identity: str) -> Path:
@@ -308,21 +308,22 @@ def train_distance(
     progress: bool = True,
 ) -> dict[str, Any]:
     """Train D(z_t, z_g) on the run's encoded states. Returns the held-out diagnostic."""
-    out = distance_dir(run)
+    config = config or DistanceConfig()
+    out = distance_dir(run, config.stoch_only)
     if resume:
         config = DistanceConfig(**read_run_config(out)["config"])
-    config = config or DistanceConfig()
     states, _, _ = load_states(run)
     _, _, train_eps, held_eps = _rows(states, config.holdout_every, 0)
     sampler = PairSampler(states, train_eps, config)
     torch.manual_seed(config.seed)
-    module = TemporalDistance(states.feat_size, config)
+    feat_size = states.feat_size - (states.deter.shape[1] if config.stoch_only else 0)
+    module = TemporalDistance(feat_size, config)
 
     def batch_loss(index: int) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         state, goal, target, _ = sampler.sample(index)
         return module.loss(state, goal, target)
 
-    meta = {"kind": "distance", "feat_size": states.feat_size, "config": asdict(config)}
+    meta = {"kind": "distance", "feat_size": feat_size, "config": asdict(config)}
     fit(
         module,
         batch_loss,
@@ -385,7 +386,7 @@ def load_mapping(run: str | Path, vlm_identity: str) -> MappingFunction:
     return module.eval()
 
 
-def load_distance(run: str | Path) -> TemporalDistance:
+def load_distance(run: str | Path, stoch_only: bool = False) -> TemporalDistance:
     """The trained temporal-distance predictor of a run.
 
     Raises:
@@ -393,7 +394,7 @@ def load_distance(run: str | Path) -> TemporalDistance:
     """
     from safetensors.torch import load_file
 
-    out = distance_dir(run)
+    out = distance_dir(run, stoch_only)
     try:
         meta = read_run_config(out)
     except CheckpointError as error:
