@@ -167,7 +167,7 @@ def test_connector_learns_a_sequence():
     target[..., 0] = 0.94
     embed = torch.randn(2, 6)
     opt = torch.optim.Adam(conn.parameters(), 3e-3)
-    first = float(conn.loss(embed, target)[0])
+    first = float(conn.loss(embed, target)[0].detach())
     for _ in range(150):
         loss, _ = conn.loss(embed, target)
         opt.zero_grad()
