@@ -113,7 +113,7 @@ def test_learns_the_toy_dynamics(toy, tmp_path):
     torch.manual_seed(0)
     untrained = WorldModel(model_config, 2)
     batch = SequenceSampler(data, 16, 8, seed=5).sample()
-    first = float(untrained.loss(batch)[0])
+    first = float(untrained.loss(batch)[0].detach())
     result = train_world_model(data, tmp_path / "run", model_config, train_config, progress=False)
     trained = load_world_model(tmp_path / "run")
     last = float(trained.loss(batch)[0].detach())

@@ -9,6 +9,8 @@ Subcommands:
     vlm       train the mini VLM or a text-to-video aligner
     pretrain  pretrain the world model (``pretrain wm``)
     encode    store a world model's posterior states of a dataset
+    learn     learn a FOUNDER (or baseline) policy for a text or video prompt
+    evaluate  evaluate a saved agent with the task's ground-truth reward
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ from pathlib import Path
 
 from rich.console import Console
 
-from founder_gym.cli import data_commands, vlm_commands, wm_commands
+from founder_gym.cli import agent_commands, data_commands, vlm_commands, wm_commands
 
 PIPED_WIDTH = 160
 
@@ -55,6 +57,7 @@ def build_parser() -> argparse.ArgumentParser:
     data_commands.add_commands(sub)
     vlm_commands.add_commands(sub)
     wm_commands.add_commands(sub)
+    agent_commands.add_commands(sub)
     return parser
 
 

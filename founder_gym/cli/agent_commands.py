@@ -1,0 +1,89 @@
+"""CLI commands of the agent stage: ``learn`` (FOUNDER and its baselines) and ``evaluate``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+from rich.console import Console
+
+REWARD_CHOICES = ("temporal_distance", "cosine", "wm_clip", "genrl", "genrl_tempd")
+
+
+def add_commands(sub: argparse._SubParsersAction) -> None:
+    """Register the agent commands on the ``founder-gym`` parser."""
+    p = sub.add_parser("learn", help="learn a FOUNDER (or baseline) policy for a prompt")
+    p.add_argument("env", help="domain or env id, e.g. cheetah or founder/cheetah-run-v0")
+    p.add_argument("--dataset", required=True)
+    prompt = p.add_mutually_exclusive_group(required=True)
+    prompt.add_argument("--prompt", help="text prompt")
+    prompt.add_argument("--prompt-video", help="a .npy file holding a uint8 (8, H, W, 3) video")
+    p.add_argument("--preset", default="small", help="tiny, small (default) or paper")
+    p.add_argument("--reward", default="temporal_distance", choices=REWARD_CHOICES)
+    p.add_argument("--run", help="stage directory (default runs/founder/{domain}-{preset})")
+    p.add_argument("--steps", type=int, help="behaviour gradient steps (default: the preset's)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", required=True, help="where the agent is saved")
+    from founder_gym.cli.vlm_commands import _vlm_arguments
+
+    _vlm_arguments(p)
+    p.set_defaults(func=_learn)
+
+    p = sub.add_parser("evaluate", help="evaluate a saved agent on a task (ground-truth reward)")
+    p.add_argument("agent", help="directory written by `founder-gym learn --out`")
+    p.add_argument("--task", required=True, help="task name or env id")
+    p.add_argument("--episodes", type=int, default=10)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--video-dir", help="write a GIF of the episodes here")
+    p.set_defaults(func=_evaluate)
+
+
+def _load_prompt_video(path: str) -> np.ndarray:
+    if not Path(path).is_file():
+        raise FileNotFoundError(f"no prompt video at {path}")
+    video = np.load(path, allow_pickle=False)
+    if video.dtype != np.uint8 or video.ndim != 4 or video.shape[-1] != 3:
+        raise ValueError(
+            f"{path}: a prompt video must be uint8 (F, H, W, 3), got {video.dtype} {video.shape}"
+        )
+    return video
+
+
+def _learn(args: argparse.Namespace, console: Console) -> int:
+    from founder_gym.agents import Founder
+    from founder_gym.cli.vlm_commands import vlm_from_args
+
+    prompt = args.prompt if args.prompt is not None else _load_prompt_video(args.prompt_video)
+    agent = Founder(
+        args.env,
+        vlm=vlm_from_args(args),
+        preset=args.preset,
+        reward=args.reward,
+        run_dir=args.run,
+        seed=args.seed,
+    )
+    agent.learn(args.dataset, prompt, total_steps=args.steps)
+    console.print(f"saved the agent to {agent.save(args.out)}")
+    return 0
+
+
+def _evaluate(args: argparse.Namespace, console: Console) -> int:
+    from founder_gym.agents import Founder
+    from founder_gym.eval.evaluate import evaluate
+
+    agent = Founder.load(args.agent, env=args.task)
+    result = evaluate(
+        agent, args.task, n_episodes=args.episodes, seed=args.seed, video_dir=args.video_dir
+    )
+    console.print(
+        f"{result['env_id']}: mean return {result['mean_return']:.1f}, "
+        f"normalized {result['mean_normalized']:.3f} over {args.episodes} episodes"
+        + (f", success {result['success_rate']:.2f}" if result["success_rate"] is not None else "")
+    )
+    out = Path(args.agent) / "eval" / f"{Path(result['env_id']).name}-seed{args.seed}.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(result, indent=2))
+    console.print(f"wrote {out}")
+    return 0
