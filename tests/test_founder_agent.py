@@ -209,3 +209,25 @@ def test_genrl_tempd_baseline_runs_on_the_same_pretraining(trained):
     assert (grounding / f"connector-{agent.vlm_identity}").is_dir()
     assert (grounding / "distance-stoch").is_dir()
     assert final_distance(baseline) < 0.8 * final_distance(None)
+
+
+def test_offline_td3_baseline_trains_from_the_dataset_and_reloads(trained, tmp_path):
+    import founder_gym
+    from founder_gym.baselines.td3 import TD3_PRESETS, OfflineTD3
+
+    agent, data, _ = trained
+    td3 = OfflineTD3("reach", vlm=agent.vlm, preset="tiny", bc=True, progress=False)
+    assert td3.config.bc_alpha == 2.5 and TD3_PRESETS["tiny"].bc_alpha is None
+    td3.learn(data, get_task(TASK).prompt, log_dir=tmp_path / "tb")
+    assert td3.model._n_updates == TD3_PRESETS["tiny"].steps
+    batch = td3.model.replay_buffer.sample(4)
+    assert batch.observations.shape == (4, 9, 32, 32)
+    assert torch.equal(batch.observations[:, 3:], batch.next_observations[:, :6])  # one frame on
+    env_id = get_task(TASK).env_id
+    result = founder_gym.evaluate(td3, env_id, n_episodes=2, env_kwargs=ENV)
+    assert len(result["returns"]) == 2
+    loaded = OfflineTD3.load(td3.save(tmp_path / "td3"), env=env_id)
+    obs = gym.make(env_id, **ENV).reset(seed=2)[0]
+    np.testing.assert_allclose(td3.predict(obs)[0], loaded.predict(obs)[0], rtol=1e-6)
+    with pytest.raises(FileNotFoundError, match="not a saved offline TD3"):
+        OfflineTD3.load(tmp_path / "nothing")

@@ -1,0 +1,368 @@
+"""Offline TD3 (and TD3+BC) from pixels with VLM rewards, on stable-baselines3.
+
+The paper's model-free baseline (after GenRL): a frame stack of 3, DrQ-v2's encoder with
+random shifts, and reward ``cos(VLM(prompt), VLM(last 8 frames))`` from the dataset's
+cached clip embeddings. Training never touches the environment: SB3's ``TD3.train`` draws
+batches from :class:`DatasetReplayBuffer`, which reads the dataset on disk. The model is
+saved as a normal SB3 zip plus ``td3.json``; :meth:`OfflineTD3.load` reads only the zip's
+policy weights (``torch.load(weights_only=True)``), never its pickled parts.
+"""
+
+from __future__ import annotations
+
+import json
+import zipfile
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch
+import torch.nn.functional as F
+from stable_baselines3 import TD3
+from tqdm import trange
+
+from founder_gym.baselines.dataset_buffer import DatasetReplayBuffer
+from founder_gym.baselines.drq import DrQEncoder
+from founder_gym.data.dataset import OfflineDataset
+from founder_gym.data.storage import DatasetError
+
+CONFIG_FILE = "td3.json"
+MODEL_FILE = "td3.zip"
+
+
+@dataclass(frozen=True)
+class TD3Config:
+    """Offline TD3 settings.
+
+    Attributes:
+        frames: frame stack ``K``.
+        steps: gradient steps.
+        batch_size, lr, gamma, tau, policy_delay: TD3.
+        net_arch: actor and critic hidden layers.
+        features_dim: DrQ-v2 encoder output size.
+        pad: random-shift padding in pixels.
+        bc_alpha: TD3+BC's alpha (``None``: plain TD3).
+        train_chunk: gradient steps per ``TD3.train`` call (progress bar granularity).
+        seed: seed.
+    """
+
+    frames: int = 3
+    steps: int = 20_000
+    batch_size: int = 256
+    lr: float = 1e-4
+    gamma: float = 0.99
+    tau: float = 0.01
+    policy_delay: int = 2
+    net_arch: tuple[int, ...] = (256, 256)
+    features_dim: int = 50
+    pad: int = 4
+    bc_alpha: float | None = None
+    train_chunk: int = 50
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name in (
+            "frames",
+            "steps",
+            "batch_size",
+            "lr",
+            "policy_delay",
+            "features_dim",
+            "train_chunk",
+        ):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"TD3Config.{name} must be > 0, got {getattr(self, name)!r}")
+        if self.bc_alpha is not None and self.bc_alpha <= 0:
+            raise ValueError(f"TD3Config.bc_alpha must be > 0 or None, got {self.bc_alpha!r}")
+
+
+TD3_PRESETS = {
+    "tiny": TD3Config(steps=100, batch_size=32, net_arch=(64, 64), features_dim=32, train_chunk=25),
+    "small": TD3Config(),
+    "paper": TD3Config(steps=500_000, net_arch=(1024, 1024)),
+}
+
+
+class TD3BC(TD3):
+    """TD3 whose actor loss adds behaviour cloning when ``bc_alpha`` is set:
+    ``-lambda Q(s, pi(s)) + ||pi(s) - a||^2`` with ``lambda = alpha / mean|Q|``."""
+
+    bc_alpha: float | None = None
+
+    def train(self, gradient_steps: int, batch_size: int = 100) -> None:
+        if self.bc_alpha is None:
+            return super().train(gradient_steps, batch_size)
+        self.policy.set_training_mode(True)
+        self._update_learning_rate([self.actor.optimizer, self.critic.optimizer])
+        for _ in range(gradient_steps):
+            self._n_updates += 1
+            batch = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)
+            with torch.no_grad():
+                noise = (torch.randn_like(batch.actions) * self.target_policy_noise).clamp(
+                    -self.target_noise_clip, self.target_noise_clip
+                )
+                next_action = (self.actor_target(batch.next_observations) + noise).clamp(-1, 1)
+                next_q = torch.cat(self.critic_target(batch.next_observations, next_action), 1)
+                target = (
+                    batch.rewards + (1 - batch.dones) * self.gamma * next_q.min(1, keepdim=True)[0]
+                )
+            critic_loss = sum(
+                F.mse_loss(q, target) for q in self.critic(batch.observations, batch.actions)
+            )
+            self.critic.optimizer.zero_grad()
+            critic_loss.backward()
+            self.critic.optimizer.step()
+            if self._n_updates % self.policy_delay == 0:
+                action = self.actor(batch.observations)
+                q = self.critic.q1_forward(batch.observations, action)
+                lam = self.bc_alpha / q.abs().mean().detach().clamp_min(1e-6)
+                actor_loss = -lam * q.mean() + F.mse_loss(action, batch.actions)
+                self.actor.optimizer.zero_grad()
+                actor_loss.backward()
+                self.actor.optimizer.step()
+                from stable_baselines3.common.utils import polyak_update
+
+                polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
+                polyak_update(self.actor.parameters(), self.actor_target.parameters(), self.tau)
+                polyak_update(
+                    self.critic_batch_norm_stats, self.critic_batch_norm_stats_target, 1.0
+                )
+                polyak_update(self.actor_batch_norm_stats, self.actor_batch_norm_stats_target, 1.0)
+        self.logger.record("train/n_updates", self._n_updates)
+
+
+class _Spaces(gym.Env):
+    """Only the spaces SB3 needs to build a model; it is never stepped."""
+
+    def __init__(self, observation_space: gym.Space, action_space: gym.Space) -> None:
+        self.observation_space, self.action_space = observation_space, action_space
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):  # pragma: no cover
+        raise RuntimeError("offline TD3 never interacts with an environment")
+
+    def step(self, action):  # pragma: no cover
+        raise RuntimeError("offline TD3 never interacts with an environment")
+
+
+def vlm_rewards(
+    dataset_root: str | Path, identity: str, prompt_embedding: torch.Tensor
+) -> list[np.ndarray]:
+    """Per episode ``(N + 1,)`` cosine of each step's cached clip embedding with the prompt's."""
+    from founder_gym.vlm.embed import load_embeddings
+
+    e = F.normalize(prompt_embedding.reshape(1, -1).float(), dim=-1)
+    return [
+        (F.normalize(x, dim=-1) @ e[0]).numpy().astype(np.float32)
+        for x in load_embeddings(dataset_root, identity)
+    ]
+
+
+class OfflineTD3:
+    """SB3 TD3 trained offline on a dataset for one prompt, with the ``predict`` signature.
+
+    Args:
+        env_id_or_domain: the task family (its action space; never stepped in training).
+        vlm: VLM name or object (rewards and prompt embedding).
+        preset: ``tiny``, ``small`` or ``paper``.
+        bc: TD3+BC with alpha 2.5 instead of plain TD3.
+        config: overrides the preset.
+    """
+
+    def __init__(
+        self,
+        env_id_or_domain: str,
+        vlm: Any = "mini",
+        preset: str = "small",
+        bc: bool = False,
+        config: TD3Config | None = None,
+        vlm_kwargs: dict[str, Any] | None = None,
+        progress: bool = True,
+    ) -> None:
+        from founder_gym.agents.founder import resolve_domain
+
+        if preset not in TD3_PRESETS:
+            raise ValueError(f"unknown TD3 preset {preset!r}; known: {', '.join(TD3_PRESETS)}")
+        self.domain = resolve_domain(env_id_or_domain)
+        self.config = config or TD3_PRESETS[preset]
+        if bc and self.config.bc_alpha is None:
+            self.config = replace(self.config, bc_alpha=2.5)
+        self._vlm_spec, self._vlm_kwargs = vlm, dict(vlm_kwargs or {})
+        self._vlm = None if isinstance(vlm, str) else vlm
+        self.progress = progress
+        self.model: TD3BC | None = None
+        self.meta: dict[str, Any] = {}
+
+    @property
+    def vlm(self) -> Any:
+        if self._vlm is None:
+            from founder_gym.vlm import load_vlm
+
+            self._vlm = load_vlm(self._vlm_spec, **self._vlm_kwargs)
+        return self._vlm
+
+    def _build(self, image_size: int, action_space: gym.spaces.Box) -> TD3BC:
+        c = self.config
+        obs_space = gym.spaces.Box(0, 255, (3 * c.frames, image_size, image_size), np.uint8)
+        model = TD3BC(
+            "CnnPolicy",
+            _Spaces(obs_space, action_space),
+            learning_rate=c.lr,
+            batch_size=c.batch_size,
+            gamma=c.gamma,
+            tau=c.tau,
+            policy_delay=c.policy_delay,
+            learning_starts=0,
+            seed=c.seed,
+            policy_kwargs={
+                "features_extractor_class": DrQEncoder,
+                "features_extractor_kwargs": {"features_dim": c.features_dim, "pad": c.pad},
+                "net_arch": list(c.net_arch),
+            },
+            device="cpu",
+        )
+        model.bc_alpha = c.bc_alpha
+        return model
+
+    def learn(
+        self,
+        dataset: str | Path | OfflineDataset,
+        prompt: str | np.ndarray,
+        total_steps: int | None = None,
+        log_dir: str | Path | None = None,
+    ) -> OfflineTD3:
+        """Fill the buffer from ``dataset`` (rewards for ``prompt``) and train."""
+        from stable_baselines3.common.logger import configure
+
+        from founder_gym.vlm.embed import embed_dataset
+
+        data = dataset if isinstance(dataset, OfflineDataset) else OfflineDataset(dataset)
+        if data.domain != self.domain:
+            raise DatasetError(
+                f"{data.root}: dataset of domain {data.domain!r}, the agent's is {self.domain!r}"
+            )
+        if data.discrete:
+            raise DatasetError(
+                f"{data.root}: TD3 needs continuous actions, the dataset's are discrete"
+            )
+        if isinstance(prompt, str):
+            e = self.vlm.embed_text([prompt])
+        elif isinstance(prompt, np.ndarray):
+            e = self.vlm.embed_video(prompt[None])
+        else:
+            raise TypeError(
+                f"a prompt must be a str or a uint8 (F, H, W, 3) array, got {type(prompt).__name__}"
+            )
+        embed_dataset(data.root, self.vlm, progress=self.progress)
+        rewards = vlm_rewards(data.root, self.vlm.identity, e)
+        self.model = self._build(data.image_size, data.action_space)
+        self.model.replay_buffer = DatasetReplayBuffer(
+            data,
+            rewards,
+            self.model.observation_space,
+            data.action_space,
+            self.config.frames,
+            seed=self.config.seed,
+        )
+        self.model.set_logger(
+            configure(str(log_dir) if log_dir else None, ["tensorboard"] if log_dir else [])
+        )
+        self.model._current_progress_remaining = 1.0
+        steps = total_steps or self.config.steps
+        chunk = self.config.train_chunk
+        for done in trange(0, steps, chunk, desc="offline TD3", disable=not self.progress):
+            self.model.train(
+                gradient_steps=min(chunk, steps - done), batch_size=self.config.batch_size
+            )
+        self.meta = {
+            "domain": self.domain,
+            "prompt": prompt if isinstance(prompt, str) else "<video>",
+            "vlm": self.vlm.identity,
+            "image_size": data.image_size,
+            "action_space": {
+                "low": data.action_space.low.tolist(),
+                "high": data.action_space.high.tolist(),
+            },
+            "config": asdict(self.config),
+            "steps": steps,
+        }
+        return self
+
+    def predict(
+        self,
+        observation: Any,
+        state: np.ndarray | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """SB3's ``predict``; ``state`` is the ``(N, 3K, S, S)`` frame stack."""
+        if self.model is None:
+            raise RuntimeError("no policy yet: call learn(...) or OfflineTD3.load(...)")
+        image = observation["image"] if isinstance(observation, dict) else observation
+        image = np.asarray(image)
+        single = image.ndim == 3
+        frames = (image[None] if single else image).transpose(0, 3, 1, 2)
+        k = self.config.frames
+        start = (
+            np.ones(len(frames), bool)
+            if state is None or episode_start is None
+            else np.atleast_1d(np.asarray(episode_start, bool))
+        )
+        if state is None:
+            state = np.tile(frames, (1, k, 1, 1))
+        state = np.concatenate([state[:, 3:], frames], 1)
+        state[start] = np.tile(frames[start], (1, k, 1, 1))
+        action, _ = self.model.predict(state, deterministic=deterministic)
+        return (action[0] if single else action), state
+
+    def save(self, path: str | Path) -> Path:
+        """``path/td3.zip`` (a normal SB3 zip) and ``path/td3.json``."""
+        if self.model is None:
+            raise RuntimeError("nothing to save: no policy learned yet")
+        path = Path(path)
+        path.mkdir(parents=True, exist_ok=True)
+        buffer, self.model.replay_buffer = self.model.replay_buffer, None
+        try:
+            self.model.save(path / MODEL_FILE)
+        finally:
+            self.model.replay_buffer = buffer
+        (path / CONFIG_FILE).write_text(json.dumps(self.meta, indent=2))
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path, env: str | None = None, progress: bool = True) -> OfflineTD3:
+        """Rebuild from ``td3.json`` and load the zip's ``policy.pth`` weights only.
+
+        Raises:
+            FileNotFoundError: not a saved offline TD3.
+            ValueError: ``env`` of another domain.
+        """
+        from founder_gym.agents.founder import resolve_domain
+
+        path = Path(path)
+        if not (path / CONFIG_FILE).is_file() or not (path / MODEL_FILE).is_file():
+            raise FileNotFoundError(
+                f"{path} is not a saved offline TD3 ({CONFIG_FILE} or {MODEL_FILE} missing)"
+            )
+        meta = json.loads((path / CONFIG_FILE).read_text())
+        if env is not None and resolve_domain(env) != meta["domain"]:
+            raise ValueError(
+                f"{path}: TD3 agent of domain {meta['domain']!r}, not {resolve_domain(env)!r}"
+            )
+        config = dict(meta["config"])
+        config["net_arch"] = tuple(config["net_arch"])
+        agent = cls(meta["domain"], preset="small", config=TD3Config(**config), progress=progress)
+        space = gym.spaces.Box(
+            np.array(meta["action_space"]["low"], np.float32),
+            np.array(meta["action_space"]["high"], np.float32),
+        )
+        agent.model = agent._build(int(meta["image_size"]), space)
+        with zipfile.ZipFile(path / MODEL_FILE) as archive, archive.open("policy.pth") as f:
+            import io
+
+            weights = torch.load(io.BytesIO(f.read()), weights_only=True)
+        agent.model.policy.load_state_dict(weights)
+        agent.model.policy.set_training_mode(False)
+        agent.meta = meta
+        return agent
