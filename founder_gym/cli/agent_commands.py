@@ -39,6 +39,14 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--video-dir", help="write a GIF of the episodes here")
     p.set_defaults(func=_evaluate)
 
+    p = sub.add_parser("prompt-video", help="render an 8-frame prompt video of a saved expert")
+    p.add_argument("--from", dest="dataset", required=True, help="dataset holding experts/")
+    p.add_argument("--task", required=True, help="the task the expert performs")
+    p.add_argument("--camera", help="DMC camera id or name, or kitchen view")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", required=True, help=".npy file (a GIF is written beside it)")
+    p.set_defaults(func=_prompt_video)
+
 
 def _load_prompt_video(path: str) -> np.ndarray:
     if not Path(path).is_file():
@@ -86,4 +94,20 @@ def _evaluate(args: argparse.Namespace, console: Console) -> int:
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(result, indent=2))
     console.print(f"wrote {out}")
+    return 0
+
+
+def _prompt_video(args: argparse.Namespace, console: Console) -> int:
+    from founder_gym.eval.media import write_gif
+    from founder_gym.eval.prompt_videos import render_prompt_video
+
+    camera: int | str | None = args.camera
+    if camera is not None and camera.isdigit():
+        camera = int(camera)
+    video = render_prompt_video(args.dataset, args.task, camera, args.seed)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    np.save(out, video)
+    write_gif(out.with_suffix(".gif"), video.repeat(2, 1).repeat(2, 2), fps=8)
+    console.print(f"wrote {out} {video.shape} and {out.with_suffix('.gif')}")
     return 0

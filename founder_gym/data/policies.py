@@ -154,7 +154,7 @@ class RNDReward(gym.Wrapper):
         return obs, value / std, terminated, truncated, info
 
 
-def _sb3_algorithm(space: gym.Space) -> tuple[str, Any]:
+def sb3_algorithm(space: gym.Space) -> tuple[str, Any]:
     from stable_baselines3 import PPO, SAC
 
     return ("ppo", PPO) if isinstance(space, gym.spaces.Discrete) else ("sac", SAC)
@@ -191,7 +191,7 @@ def run_sb3(
     if intrinsic:
         state_env = RNDReward(state_env, config, seed)
     state_env.reset(seed=seed)
-    name, algorithm = _sb3_algorithm(env.action_space)
+    name, algorithm = sb3_algorithm(env.action_space)
     model_path.parent.mkdir(parents=True, exist_ok=True)
     if model_path.exists():
         model = algorithm.load(model_path, env=state_env, seed=seed)

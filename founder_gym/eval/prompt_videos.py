@@ -1,0 +1,83 @@
+"""Prompt videos rendered from a domain's saved experts (cross-embodiment, cross-view).
+
+``render_prompt_video`` runs the SAC expert a collection trained for a task (its weights
+only, read with ``torch.load(weights_only=True)`` from the SB3 zip) in that task's env,
+from any camera, and keeps 8 consecutive frames after a warm-up, so the clip shows the
+behaviour (a running gait, a flip) rather than the reset pose.
+"""
+
+from __future__ import annotations
+
+import io
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from founder_gym.tasks import get_task
+
+PROMPT_FRAMES = 8
+WARMUP_STEPS = 100
+
+
+def expert_path(dataset: str | Path, task: str) -> Path:
+    """Where a collection saved the expert of ``task``."""
+    from founder_gym.data.collect import EXPERTS_DIR
+
+    return Path(dataset) / EXPERTS_DIR / f"{get_task(task).name}-expert.zip"
+
+
+def load_expert(path: Path, env: gym.Env) -> Any:
+    """An SB3 SAC/PPO model over the env's privileged state, weights from ``path``."""
+    import torch
+
+    from founder_gym.data.policies import sb3_algorithm
+
+    if not path.is_file():
+        raise FileNotFoundError(f"no saved expert at {path}; collect the task's expert data first")
+    _, algorithm = sb3_algorithm(env.action_space)
+    model = algorithm("MlpPolicy", env, seed=0, verbose=0, device="cpu")
+    with zipfile.ZipFile(path) as archive, archive.open("policy.pth") as f:
+        weights = torch.load(io.BytesIO(f.read()), weights_only=True)
+    model.policy.load_state_dict(weights)
+    return model
+
+
+def render_prompt_video(
+    dataset: str | Path,
+    task: str,
+    camera: int | str | None = None,
+    seed: int = 0,
+    warmup: int = WARMUP_STEPS,
+    frames: int = PROMPT_FRAMES,
+    env_kwargs: dict[str, Any] | None = None,
+) -> np.ndarray:
+    """uint8 ``(frames, S, S, 3)`` of the task's expert, after ``warmup`` steps.
+
+    Args:
+        dataset: the dataset directory whose collection saved the expert.
+        task: task name or env id (its domain is the embodiment).
+        camera: DMC camera id/name, or kitchen view (``main``, ``right``, ``top``).
+    """
+    from founder_gym.envs.wrappers import SB3ObservationWrapper
+
+    spec = get_task(task)
+    kwargs = dict(env_kwargs or {})
+    if camera is not None:
+        kwargs["view" if spec.domain == "kitchen" else "camera"] = camera
+    env = gym.make(f"founder/{spec.name}-v0", **kwargs)
+    state_env = SB3ObservationWrapper(env, ("state",))
+    model = load_expert(expert_path(dataset, task), state_env)
+    obs, _ = env.reset(seed=seed)
+    images = []
+    for t in range(warmup + frames):
+        action, _ = model.predict(obs["state"], deterministic=True)
+        obs, _, term, trunc, _ = env.step(action)
+        if t >= warmup:
+            images.append(obs["image"])
+        if term or trunc:
+            obs, _ = env.reset()
+    env.close()
+    return np.stack(images).astype(np.uint8)
