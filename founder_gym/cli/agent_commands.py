@@ -39,6 +39,12 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--video-dir", help="write a GIF of the episodes here")
     p.set_defaults(func=_evaluate)
 
+    p = sub.add_parser("compare", help="Table-1-style comparison of evaluated agents")
+    p.add_argument("agents", nargs="+", help="saved agent directories (evaluated)")
+    p.add_argument("--tasks", nargs="+", help="rows (default: every evaluated task)")
+    p.add_argument("--out", default="runs/results", help="folder for the Markdown and JSON")
+    p.set_defaults(func=_compare)
+
     p = sub.add_parser("prompt-video", help="render an 8-frame prompt video of a saved expert")
     p.add_argument("--from", dest="dataset", required=True, help="dataset holding experts/")
     p.add_argument("--task", required=True, help="the task the expert performs")
@@ -110,4 +116,37 @@ def _prompt_video(args: argparse.Namespace, console: Console) -> int:
     np.save(out, video)
     write_gif(out.with_suffix(".gif"), video.repeat(2, 1).repeat(2, 2), fps=8)
     console.print(f"wrote {out} {video.shape} and {out.with_suffix('.gif')}")
+    return 0
+
+
+def _compare(args: argparse.Namespace, console: Console) -> int:
+    from rich.table import Table
+
+    from founder_gym.eval.compare import comparison, to_markdown
+
+    result = comparison(args.agents, args.tasks)
+    table = Table(title="normalized score, mean +- std over seeds (number of seeds)")
+    table.add_column("task")
+    for method in result["methods"]:
+        table.add_column(method, justify="right")
+    for row, cells in result["cells"].items():
+        table.add_row(
+            row,
+            *[
+                "-"
+                if c is None
+                else (
+                    f"{c['mean']:.2f}"
+                    if row == "overall"
+                    else f"{c['mean']:.2f} +- {c['std']:.2f} ({c['seeds']})"
+                )
+                for c in (cells[m] for m in result["methods"])
+            ],
+        )
+    console.print(table)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "comparison.md").write_text(to_markdown(result) + "\n")
+    (out / "comparison.json").write_text(json.dumps(result, indent=2))
+    console.print(f"wrote {out / 'comparison.md'} and {out / 'comparison.json'}")
     return 0

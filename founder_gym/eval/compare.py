@@ -1,0 +1,95 @@
+"""A Table-1-style comparison of saved agents from their evaluation files.
+
+Each agent directory holds ``agent.json`` (FOUNDER and its model-based baselines) or
+``td3.json`` (offline TD3), and ``eval/{task}-seed{s}.json`` files written by
+``founder-gym evaluate``. Agents of one method (e.g. FOUNDER trained with two seeds) are
+the seeds of that method's cell: the cell is the mean +- std over them of each agent's mean
+normalized score on the task.
+"""
+
+from __future__ import annotations
+
+import json
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+METHOD_NAMES = {
+    "temporal_distance": "FOUNDER",
+    "cosine": "FOUNDER w/o TempD",
+    "wm_clip": "WM-CLIP",
+    "genrl": "GenRL",
+    "genrl_tempd": "GenRL-TempD",
+}
+
+
+def method_of(agent: Path) -> str:
+    """The method name of a saved agent directory.
+
+    Raises:
+        FileNotFoundError: neither ``agent.json`` nor ``td3.json``.
+    """
+    if (agent / "agent.json").is_file():
+        return METHOD_NAMES.get(json.loads((agent / "agent.json").read_text())["reward"], "?")
+    if (agent / "td3.json").is_file():
+        bc = json.loads((agent / "td3.json").read_text())["config"].get("bc_alpha")
+        return "TD3+BC" if bc else "TD3"
+    raise FileNotFoundError(f"{agent} is not a saved agent (no agent.json or td3.json)")
+
+
+def collect_scores(agents: list[str | Path]) -> dict[str, dict[str, list[float]]]:
+    """method -> task -> per-agent mean normalized score."""
+    table: dict[str, dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
+    for agent in map(Path, agents):
+        method = method_of(agent)
+        per_task: dict[str, list[float]] = defaultdict(list)
+        for path in sorted((agent / "eval").glob("*.json")):
+            result = json.loads(path.read_text())
+            task = result["env_id"].removeprefix("founder/").removesuffix("-v0")
+            per_task[task] += result["normalized"]
+        for task, scores in per_task.items():
+            table[method][task].append(float(np.mean(scores)))
+    return table
+
+
+def comparison(agents: list[str | Path], tasks: list[str] | None = None) -> dict[str, Any]:
+    """Rows (tasks, then ``overall``) x columns (methods) of ``(mean, std, seeds)``."""
+    table = collect_scores(agents)
+    methods = list(table)
+    tasks = tasks or sorted({t for m in table.values() for t in m})
+    cells: dict[str, dict[str, Any]] = {}
+    for task in tasks:
+        cells[task] = {}
+        for method in methods:
+            values = table[method].get(task, [])
+            cells[task][method] = (
+                {"mean": float(np.mean(values)), "std": float(np.std(values)), "seeds": len(values)}
+                if values
+                else None
+            )
+    cells["overall"] = {}
+    for method in methods:
+        means = [cells[t][method]["mean"] for t in tasks if cells[t][method]]
+        cells["overall"][method] = (
+            {"mean": float(np.mean(means)), "std": 0.0, "seeds": len(means)} if means else None
+        )
+    return {"methods": methods, "tasks": tasks, "cells": cells}
+
+
+def to_markdown(result: dict[str, Any]) -> str:
+    methods = result["methods"]
+    lines = ["| task | " + " | ".join(methods) + " |", "|---|" + "---:|" * len(methods)]
+    for row, cells in result["cells"].items():
+        parts = []
+        for method in methods:
+            cell = cells[method]
+            if cell is None:
+                parts.append("-")
+            elif row == "overall":
+                parts.append(f"{cell['mean']:.2f}")
+            else:
+                parts.append(f"{cell['mean']:.2f} +- {cell['std']:.2f} ({cell['seeds']})")
+        lines.append(f"| {row} | " + " | ".join(parts) + " |")
+    return "\n".join(lines)
