@@ -231,3 +231,21 @@ def test_offline_td3_baseline_trains_from_the_dataset_and_reloads(trained, tmp_p
     np.testing.assert_allclose(td3.predict(obs)[0], loaded.predict(obs)[0], rtol=1e-6)
     with pytest.raises(FileNotFoundError, match="not a saved offline TD3"):
         OfflineTD3.load(tmp_path / "nothing")
+
+
+def test_reward_consistency_of_the_temporal_distance_reward(trained):
+    from founder_gym.behavior.learner import temporal_distance_reward
+    from founder_gym.data.dataset import OfflineDataset
+    from founder_gym.eval.reward_eval import evaluate_reward
+    from founder_gym.grounding.train import load_distance, load_mapping
+    from founder_gym.worldmodel.checkpoint import load_world_model
+
+    agent, data, _ = trained
+    run = agent.run / "wm"
+    goal = load_mapping(run, agent.vlm_identity).goal(agent.goal_embedding(corner_video()))
+    reward = temporal_distance_reward(load_distance(run))
+    result = evaluate_reward(
+        load_world_model(run), reward, goal.detach(), OfflineDataset(data), TASK
+    )
+    assert result.trajectories == 30
+    assert result.rank_corr > 0.3 and result.spearman > 0.3, result
