@@ -173,7 +173,7 @@ def test_connector_learns_a_sequence():
         opt.zero_grad()
         loss.backward()
         opt.step()
-    assert float(loss) < 0.2 * first
+    assert float(loss.detach()) < 0.2 * first
     seq = conn.sequence(embed)
     assert seq.shape == (2, 4, WM.stoch * WM.classes)
     assert (seq.reshape(2, 4, WM.stoch, WM.classes)[..., 0] > 0.8).all()
