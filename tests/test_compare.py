@@ -35,5 +35,19 @@ def test_comparison_means_over_seeds(tmp_path, capsys):
     assert "0.60 +- 0.10 (2)" in to_markdown(result)
     assert main(["compare", str(a), str(b), str(c), "--out", str(tmp_path / "res")]) == 0
     assert (tmp_path / "res" / "comparison.md").exists()
+    assert (tmp_path / "res" / "comparison.png").stat().st_size > 1000
     assert main(["compare", str(tmp_path)]) == 2
     assert "not a saved agent" in capsys.readouterr().out
+
+
+def test_learning_curves_plot(tmp_path):
+    from founder_gym.eval.plots import plot_curves
+
+    lines = [json.dumps({"step": s, "reward": -1 + s / 100, "return": s}) for s in (10, 20, 30)]
+    (tmp_path / "metrics.jsonl").write_text("\n".join(lines) + "\n")
+    out = plot_curves(
+        {"founder": tmp_path / "metrics.jsonl"}, ("reward", "return"), tmp_path / "c.png"
+    )
+    assert out.stat().st_size > 1000
+    with pytest.raises(FileNotFoundError, match="no metrics"):
+        plot_curves({"x": tmp_path / "none.jsonl"}, ("reward",), tmp_path / "d.png")

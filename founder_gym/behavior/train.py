@@ -3,11 +3,13 @@
 A behaviour directory holds ``config.json`` (behaviour config, goal description),
 ``goal.safetensors`` (the goal features, or the prompt embedding when goals are sampled),
 ``checkpoint/`` (actor, critic, slow critic and normalisers as safetensors, both Adam
-states, step, RNG) and TensorBoard scalars under ``tb/``.
+states, step, RNG), TensorBoard scalars under ``tb/`` and the same scalars as JSON lines in
+``metrics.jsonl``.
 """
 
 from __future__ import annotations
 
+import json
 import time
 from collections.abc import Callable
 from dataclasses import asdict
@@ -38,6 +40,7 @@ from founder_gym.worldmodel.checkpoint import (
 from founder_gym.worldmodel.model import WorldModel
 
 GOAL_FILE = "goal.safetensors"
+METRICS_FILE = "metrics.jsonl"  # one JSON line per log step (plots read it)
 GoalFn = Callable[[int, torch.Generator], torch.Tensor]
 
 
@@ -149,6 +152,8 @@ def train_behavior(
             last = dict(metrics, steps_per_s=(step - start) / max(time.perf_counter() - t0, 1e-9))
             for name, value in last.items():
                 writer.add_scalar(f"behavior/{name}", value, step)
+            with (out / METRICS_FILE).open("a") as f:
+                f.write(json.dumps({"step": step, **last}) + "\n")
             bar.set_postfix(reward=f"{metrics['reward']:.3f}")
         if step % config.checkpoint_every == 0 or step == config.steps:
             write_checkpoint(out, learner, _Optimizers(learner), {"step": step})

@@ -148,5 +148,8 @@ def _compare(args: argparse.Namespace, console: Console) -> int:
     out.mkdir(parents=True, exist_ok=True)
     (out / "comparison.md").write_text(to_markdown(result) + "\n")
     (out / "comparison.json").write_text(json.dumps(result, indent=2))
-    console.print(f"wrote {out / 'comparison.md'} and {out / 'comparison.json'}")
+    from founder_gym.eval.plots import plot_comparison
+
+    plot_comparison(result, out / "comparison.png")
+    console.print(f"wrote {out / 'comparison.md'}, comparison.json and comparison.png")
     return 0
