@@ -249,3 +249,18 @@ def test_reward_consistency_of_the_temporal_distance_reward(trained):
     )
     assert result.trajectories == 30
     assert result.rank_corr > 0.3 and result.spearman > 0.3, result
+    from founder_gym.cli.main import main
+
+    _, _, root = trained
+    argv = ["reward-eval", str(agent.run), "--task", TASK, "--vlm", "mini"]
+    argv += [
+        "--model",
+        str(root / "mini.safetensors"),
+        "--every",
+        "3",
+        "--methods",
+        "temporal_distance",
+        "cosine",
+    ]
+    assert main(argv) == 0
+    assert (agent.run / "reward_eval" / f"{TASK}.json").exists()

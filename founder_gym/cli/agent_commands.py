@@ -45,6 +45,17 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", default="runs/results", help="folder for the Markdown and JSON")
     p.set_defaults(func=_compare)
 
+    p = sub.add_parser("reward-eval", help="reward consistency of each method on held-out episodes")
+    p.add_argument("run", help="FOUNDER run directory (holds wm/)")
+    p.add_argument("--task", required=True, help="ground-truth task of the prompt")
+    p.add_argument("--prompt", help="text prompt (default: the task's)")
+    p.add_argument("--methods", nargs="+", default=["temporal_distance", "cosine", "wm_clip"])
+    p.add_argument("--every", type=int, default=10, help="evaluate every n-th episode")
+    from founder_gym.cli.vlm_commands import _vlm_arguments as _vlm_args
+
+    _vlm_args(p)
+    p.set_defaults(func=_reward_eval)
+
     p = sub.add_parser("prompt-video", help="render an 8-frame prompt video of a saved expert")
     p.add_argument("--from", dest="dataset", required=True, help="dataset holding experts/")
     p.add_argument("--task", required=True, help="the task the expert performs")
@@ -152,4 +163,63 @@ def _compare(args: argparse.Namespace, console: Console) -> int:
 
     plot_comparison(result, out / "comparison.png")
     console.print(f"wrote {out / 'comparison.md'}, comparison.json and comparison.png")
+    return 0
+
+
+def _reward_eval(args: argparse.Namespace, console: Console) -> int:
+    from rich.table import Table
+
+    from founder_gym.agents import Founder
+    from founder_gym.behavior.train import make_reward
+    from founder_gym.cli.vlm_commands import vlm_from_args
+    from founder_gym.data.dataset import OfflineDataset
+    from founder_gym.eval.reward_eval import evaluate_reward
+    from founder_gym.grounding import train as grounding
+    from founder_gym.tasks import get_task
+    from founder_gym.worldmodel.checkpoint import CheckpointError, load_world_model, read_run_config
+
+    if args.every < 1:
+        raise ValueError(f"--every must be >= 1, got {args.every}")
+    wm_dir = Path(args.run) / "wm"
+    dataset = OfflineDataset(read_run_config(wm_dir)["dataset"]["root"])
+    agent = Founder(dataset.domain, vlm=vlm_from_args(args), run_dir=args.run)
+    prompt = args.prompt or get_task(args.task).prompt
+    embed = agent.goal_embedding(prompt)
+    wm = load_world_model(wm_dir)
+    goal = grounding.load_mapping(wm_dir, agent.vlm.identity).goal(embed).detach()
+    episodes = list(range(args.every - 1, len(dataset), args.every)) or [0, 1]
+    table = Table(
+        title=f"reward consistency on {len(episodes)} episodes: {args.task}, prompt {prompt!r}"
+    )
+    for name in ("method", "RankCorr", "Spearman", "Regret@1", "precision", "recall", "F1"):
+        table.add_column(name, justify="left" if name == "method" else "right")
+    rows = {}
+    for method in args.methods:
+        try:
+            if method == "temporal_distance":
+                reward, g = make_reward(method, grounding.load_distance(wm_dir)), goal
+            elif method == "wm_clip":
+                reward, g = (
+                    make_reward(method, reverse=grounding.load_reverse(wm_dir, agent.vlm.identity)),
+                    embed,
+                )
+            else:
+                reward, g = make_reward(method), goal
+        except CheckpointError as error:
+            console.print(f"[yellow]{method}: {error}[/yellow]")
+            continue
+        r = evaluate_reward(wm, reward, g, dataset, args.task, episodes)
+        rows[method] = r.as_dict()
+        table.add_row(
+            method,
+            *(
+                f"{v:.3f}"
+                for v in (r.rank_corr, r.spearman, r.regret_at_1, r.precision, r.recall, r.f1)
+            ),
+        )
+    console.print(table)
+    out = Path(args.run) / "reward_eval" / f"{get_task(args.task).name}.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps({"prompt": prompt, "episodes": episodes, "methods": rows}, indent=2))
+    console.print(f"wrote {out}")
     return 0
