@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import torch
@@ -94,9 +96,8 @@ def test_mapping_learns_to_ground_embeddings(tmp_path):
         return q.loss(embed[pick], states.deter[pick], states.probs[pick].float())
 
     before = mapping_diagnostic(q, embed, states, rows)
-    fit(
-        q, batch_loss, tmp_path / "m", {"kind": "test"}, 300, 1e-3, 300, 50, False, "mapping", False
-    )
+    run = replace(config, steps=300, checkpoint_every=300, log_every=50)
+    fit(q, batch_loss, tmp_path / "m", {"kind": "test"}, run, False, "mapping", False)
     after = mapping_diagnostic(q, embed, states, rows)
     assert after["distance_to_true_state"] < 0.5 * before["distance_to_true_state"]
     assert after["closer_to_true_than_random"] > 0.9, after
@@ -114,17 +115,15 @@ def test_pair_sampler_targets_and_distance_learning(tmp_path):
     assert torch.equal(s2, state) and torch.equal(t2, target)  # batch k is fixed by (seed, k)
     torch.manual_seed(0)
     d = TemporalDistance(states.feat_size, config)
+    run = replace(config, steps=300, checkpoint_every=300, log_every=50)
     fit(
         d,
         lambda k: d.loss(*sampler.sample(k)[:3]),
         tmp_path / "d",
-        {"kind": "test"},
-        300,
-        1e-3,
-        300,
-        50,
+        {"kind": "t"},
+        run,
         False,
-        "distance",
+        "d",
         False,
     )
     result = distance_diagnostic(d, sampler)

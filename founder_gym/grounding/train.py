@@ -67,10 +67,7 @@ def fit(
     batch_loss: Callable[[int], tuple[torch.Tensor, dict[str, torch.Tensor]]],
     out: Path,
     meta: dict[str, Any],
-    steps: int,
-    lr: float,
-    checkpoint_every: int,
-    log_every: int,
+    config: MappingConfig | DistanceConfig,
     resume: bool,
     desc: str,
     progress: bool = True,
@@ -82,7 +79,8 @@ def fit(
         CheckpointError: ``resume`` without a checkpoint.
         FloatingPointError: a non-finite loss (the last checkpoint is kept).
     """
-    optimizer = torch.optim.Adam(module.parameters(), lr=lr)
+    steps, log_every, checkpoint_every = config.steps, config.log_every, config.checkpoint_every
+    optimizer = torch.optim.Adam(module.parameters(), lr=config.lr)
     step = 0
     if resume:
         step = int(load_training_state(out, module, optimizer)["step"])
@@ -184,19 +182,7 @@ def train_reverse(
         "feat_size": states.feat_size,
         "config": asdict(config),
     }
-    fit(
-        module,
-        batch_loss,
-        out,
-        meta,
-        config.steps,
-        config.lr,
-        config.checkpoint_every,
-        config.log_every,
-        resume,
-        "reverse map",
-        progress,
-    )
+    fit(module, batch_loss, out, meta, config, resume, "reverse map", progress)
     with torch.no_grad():
         module.eval()
         pick = held_rows[:4096]
@@ -206,26 +192,39 @@ def train_reverse(
     return result
 
 
-def load_reverse(run: str | Path, vlm_identity: str) -> Any:
-    """The trained WM-CLIP reverse map of a run for a VLM.
+def load_trained(
+    out: Path, build: Callable[[dict[str, Any]], torch.nn.Module], missing: str
+) -> Any:
+    """Rebuild a trained module from ``out/config.json`` with ``build`` and load its weights.
 
     Raises:
-        CheckpointError: not trained.
+        CheckpointError: ``missing`` (what to run) when the config or checkpoint is absent.
     """
     from safetensors.torch import load_file
 
-    from founder_gym.grounding.reverse import ReverseMap
+    from founder_gym.worldmodel.checkpoint import CHECKPOINT_DIR, WEIGHTS_FILE, read_state
 
-    out = reverse_dir(run, vlm_identity)
     try:
         meta = read_run_config(out)
+        read_state(out)
     except CheckpointError as error:
-        raise CheckpointError(f"no WM-CLIP reverse map for {vlm_identity} in {run}") from error
-    module = ReverseMap(
-        int(meta["feat_size"]), int(meta["embed_dim"]), MappingConfig(**meta["config"])
-    )
-    module.load_state_dict(load_file(str(out / "checkpoint" / "model.safetensors")))
+        raise CheckpointError(missing) from error
+    module = build(meta)
+    module.load_state_dict(load_file(str(out / CHECKPOINT_DIR / WEIGHTS_FILE)))
     return module.eval()
+
+
+def load_reverse(run: str | Path, vlm_identity: str) -> Any:
+    """The trained WM-CLIP reverse map of a run for a VLM (raises CheckpointError)."""
+    from founder_gym.grounding.reverse import ReverseMap
+
+    return load_trained(
+        reverse_dir(run, vlm_identity),
+        lambda m: ReverseMap(
+            int(m["feat_size"]), int(m["embed_dim"]), MappingConfig(**m["config"])
+        ),
+        f"no WM-CLIP reverse map for {vlm_identity} in {run}",
+    )
 
 
 def train_mapping(
@@ -257,19 +256,7 @@ def train_mapping(
         "embed_dim": int(embed.shape[1]),
         "config": asdict(config),
     }
-    fit(
-        module,
-        batch_loss,
-        out,
-        meta,
-        config.steps,
-        config.lr,
-        config.checkpoint_every,
-        config.log_every,
-        resume,
-        "mapping",
-        progress,
-    )
+    fit(module, batch_loss, out, meta, config, resume, "mapping", progress)
     result = mapping_diagnostic(module, embed, states, held_rows)
     (out / "diagnostic.json").write_text(json.dumps(result, indent=2))
     return result
@@ -324,19 +311,7 @@ def train_distance(
         return module.loss(state, goal, target)
 
     meta = {"kind": "distance", "feat_size": feat_size, "config": asdict(config)}
-    fit(
-        module,
-        batch_loss,
-        out,
-        meta,
-        config.steps,
-        config.lr,
-        config.checkpoint_every,
-        config.log_every,
-        resume,
-        "distance",
-        progress,
-    )
+    fit(module, batch_loss, out, meta, config, resume, "distance", progress)
     held = PairSampler(states, held_eps if len(held_eps) >= 2 else train_eps, config)
     result = distance_diagnostic(module, held)
     (out / "diagnostic.json").write_text(json.dumps(result, indent=2))
@@ -366,41 +341,19 @@ def distance_diagnostic(
 
 
 def load_mapping(run: str | Path, vlm_identity: str) -> MappingFunction:
-    """The trained mapping function of a run for a VLM.
-
-    Raises:
-        CheckpointError: not trained (names the command to run).
-    """
-    from safetensors.torch import load_file
-
-    out = mapping_dir(run, vlm_identity)
-    try:
-        meta = read_run_config(out)
-    except CheckpointError as error:
-        raise CheckpointError(
-            f"no mapping function for {vlm_identity} in {run}; run `founder-gym pretrain mapping {run}`"
-        ) from error
+    """The trained mapping function of a run for a VLM (raises CheckpointError)."""
     wm = model_config_from_dict(read_run_config(run)["model"])
-    module = MappingFunction(int(meta["embed_dim"]), wm, MappingConfig(**meta["config"]))
-    module.load_state_dict(load_file(str(out / "checkpoint" / "model.safetensors")))
-    return module.eval()
+    return load_trained(
+        mapping_dir(run, vlm_identity),
+        lambda m: MappingFunction(int(m["embed_dim"]), wm, MappingConfig(**m["config"])),
+        f"no mapping function for {vlm_identity} in {run}; run `founder-gym pretrain mapping {run}`",
+    )
 
 
 def load_distance(run: str | Path, stoch_only: bool = False) -> TemporalDistance:
-    """The trained temporal-distance predictor of a run.
-
-    Raises:
-        CheckpointError: not trained.
-    """
-    from safetensors.torch import load_file
-
-    out = distance_dir(run, stoch_only)
-    try:
-        meta = read_run_config(out)
-    except CheckpointError as error:
-        raise CheckpointError(
-            f"no distance predictor in {run}; run `founder-gym pretrain distance {run}`"
-        ) from error
-    module = TemporalDistance(int(meta["feat_size"]), DistanceConfig(**meta["config"]))
-    module.load_state_dict(load_file(str(out / "checkpoint" / "model.safetensors")))
-    return module.eval()
+    """The trained temporal-distance predictor of a run (raises CheckpointError)."""
+    return load_trained(
+        distance_dir(run, stoch_only),
+        lambda m: TemporalDistance(int(m["feat_size"]), DistanceConfig(**m["config"])),
+        f"no distance predictor in {run}; run `founder-gym pretrain distance {run}`",
+    )

@@ -12,8 +12,8 @@ import torch
 
 from founder_gym.grounding.config import MappingConfig
 from founder_gym.grounding.connector import Connector
-from founder_gym.grounding.train import GROUNDING_DIR, _paired, _rows, fit
-from founder_gym.worldmodel.checkpoint import CheckpointError, read_run_config
+from founder_gym.grounding.train import GROUNDING_DIR, _paired, _rows, fit, load_trained
+from founder_gym.worldmodel.checkpoint import read_run_config
 from founder_gym.worldmodel.config import model_config_from_dict
 
 CONNECTOR_LENGTH = 8  # GenRL's 8-step chunks
@@ -55,19 +55,7 @@ def train_connector(
         "length": length,
         "config": asdict(config),
     }
-    fit(
-        module,
-        batch_loss,
-        out,
-        meta,
-        config.steps,
-        config.lr,
-        config.checkpoint_every,
-        config.log_every,
-        resume,
-        "connector",
-        progress,
-    )
+    fit(module, batch_loss, out, meta, config, resume, "connector", progress)
     with torch.no_grad():
         pick = held_rows[:2048]
         _, metrics = module.loss(embed[pick], states.probs[pick[:, None] + offsets].float())
@@ -77,21 +65,12 @@ def train_connector(
 
 
 def load_connector(run: str | Path, vlm_identity: str) -> Connector:
-    """The trained connector of a run for a VLM.
-
-    Raises:
-        CheckpointError: not trained.
-    """
-    from safetensors.torch import load_file
-
-    out = connector_dir(run, vlm_identity)
-    try:
-        meta = read_run_config(out)
-    except CheckpointError as error:
-        raise CheckpointError(f"no GenRL connector for {vlm_identity} in {run}") from error
+    """The trained connector of a run for a VLM (raises CheckpointError)."""
     wm = model_config_from_dict(read_run_config(run)["model"])
-    module = Connector(
-        int(meta["embed_dim"]), wm, MappingConfig(**meta["config"]), int(meta["length"])
+    return load_trained(
+        connector_dir(run, vlm_identity),
+        lambda m: Connector(
+            int(m["embed_dim"]), wm, MappingConfig(**m["config"]), int(m["length"])
+        ),
+        f"no GenRL connector for {vlm_identity} in {run}",
     )
-    module.load_state_dict(load_file(str(out / "checkpoint" / "model.safetensors")))
-    return module.eval()
