@@ -152,17 +152,22 @@ def test_temporal_distance_ranks_states_nearer_the_goal_higher(trained):
     assert reward[gap < 0.4].mean() > reward[gap > 1.2].mean() + 0.1
 
 
-def test_wm_clip_baseline_on_the_same_pretraining(trained, tmp_path):
-    agent, data, root = trained
-    baseline = Founder(
+def _baseline(agent, root, reward):
+    """A baseline agent sharing ``agent``'s pretrained stages."""
+    return Founder(
         "reach",
         vlm=agent.vlm,
         preset="tiny",
         run_dir=root / "run",
         progress=False,
         config=agent._config,
-        reward="wm_clip",
+        reward=reward,
     )
+
+
+def test_wm_clip_baseline_on_the_same_pretraining(trained, tmp_path):
+    agent, data, root = trained
+    baseline = _baseline(agent, root, "wm_clip")
     baseline.learn(data, get_task(TASK).prompt)  # adds only the reverse map and the policy
     assert (root / "run" / "wm" / "grounding" / f"reverse-{agent.vlm_identity}").is_dir()
     assert final_distance(baseline) < 0.6 * final_distance(None)
@@ -195,15 +200,7 @@ def test_one_evaluation_for_founder_and_random(trained, tmp_path):
 
 def test_genrl_tempd_baseline_runs_on_the_same_pretraining(trained):
     agent, data, root = trained
-    baseline = Founder(
-        "reach",
-        vlm=agent.vlm,
-        preset="tiny",
-        run_dir=root / "run",
-        progress=False,
-        config=agent._config,
-        reward="genrl_tempd",
-    )
+    baseline = _baseline(agent, root, "genrl_tempd")
     baseline.learn(data, corner_video())
     grounding = root / "run" / "wm" / "grounding"
     assert (grounding / f"connector-{agent.vlm_identity}").is_dir()

@@ -197,13 +197,13 @@ class Founder:
         """Learn (or resume) the policy for ``prompt`` on the pretrained stages."""
         from dataclasses import replace
 
-        from founder_gym.behavior.train import fixed_goal, make_reward, train_behavior
+        from founder_gym.behavior.train import make_reward, train_behavior
         from founder_gym.grounding.train import load_distance, load_mapping, load_states
         from founder_gym.worldmodel.checkpoint import load_world_model
 
         wm_dir = self.run / "wm"
         wm = load_world_model(wm_dir)
-        states, _, _ = load_states(wm_dir)
+        states, dataset, _ = load_states(wm_dir)
         mapping = load_mapping(wm_dir, self.vlm.identity)
         embed = self.goal_embedding(prompt)
         with torch.no_grad():
@@ -234,17 +234,14 @@ class Founder:
             goal = target.mean(1)  # the policy is conditioned on the target's mean state
         out = self.run / "behavior" / f"{self.reward}-{prompt_key(prompt)}"
         resume = (out / "checkpoint").exists()
-        discrete = OfflineDataset(
-            json.loads((wm_dir / "config.json").read_text())["dataset"]["root"]
-        ).discrete
+        discrete = dataset.discrete
         meta = {
             "prompt": prompt if isinstance(prompt, str) else "<video>",
             "reward": self.reward,
             "vlm": self.vlm.identity,
             "discrete": discrete,
         }
-        sampled = config.goal_sample and self.reward in ("temporal_distance", "cosine")
-        goal_fn = _sampled_goal(mapping, embed) if sampled else fixed_goal(goal)
+        goal_fn = self._goal_fn(goal, embed, mapping, config)
         learner, _ = train_behavior(
             out,
             wm,
@@ -271,9 +268,17 @@ class Founder:
         )
         return self
 
+    def _goal_fn(self, goal, embed, mapping, config: BehaviorConfig):
+        """Goals per rollout: samples of Q(z | e_g) when ``goal_sample`` (FOUNDER's own
+        goal states only), else the fixed ``goal``."""
+        from founder_gym.behavior.train import fixed_goal
+
+        if config.goal_sample and self.reward in ("temporal_distance", "cosine"):
+            return _sampled_goal(mapping, embed)
+        return fixed_goal(goal)
+
     def _set_policy(self, wm, actor, goal, embed, mapping, config, discrete) -> None:
-        sampled = config.goal_sample and self.reward in ("temporal_distance", "cosine")
-        goal_fn = _sampled_goal(mapping, embed) if sampled else _fixed(goal)
+        goal_fn = self._goal_fn(goal, embed, mapping, config)
         self.policy = GoalPolicy(wm, actor, goal_fn, config.goal_every, discrete, self.seed)
 
     # -- acting ---------------------------------------------------------------------------
@@ -458,12 +463,6 @@ class Founder:
             discrete=bool(meta["discrete"]),
         )
         return agent
-
-
-def _fixed(goal: torch.Tensor):
-    from founder_gym.behavior.train import fixed_goal
-
-    return fixed_goal(goal)
 
 
 def _sampled_goal(mapping: Any, embed: torch.Tensor):

@@ -44,8 +44,6 @@ def founder_config(preset: str, image_size: int = 64, seed: int = 0) -> FounderC
     Raises:
         ValueError: unknown preset.
     """
-    from dataclasses import replace
-
     from founder_gym.behavior.config import behavior_preset
     from founder_gym.grounding.config import grounding_preset
     from founder_gym.worldmodel.config import preset as wm_preset
@@ -53,9 +51,7 @@ def founder_config(preset: str, image_size: int = 64, seed: int = 0) -> FounderC
     wm = wm_preset(preset, image_size=image_size, seed=seed)
     mapping, distance = grounding_preset(preset, seed=seed)
     behavior = behavior_preset(preset, seed=seed)
-    return FounderConfig(
-        wm.model, wm.train, mapping, distance, replace(behavior), ALIGNER_STEPS[preset]
-    )
+    return FounderConfig(wm.model, wm.train, mapping, distance, behavior, ALIGNER_STEPS[preset])
 
 
 def _done(directory: Path, steps: int) -> bool:

@@ -11,7 +11,6 @@ policy weights (``torch.load(weights_only=True)``), never its pickled parts.
 from __future__ import annotations
 
 import json
-import zipfile
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -26,6 +25,7 @@ from tqdm import trange
 from founder_gym.baselines.dataset_buffer import DatasetReplayBuffer
 from founder_gym.baselines.drq import DrQEncoder
 from founder_gym.data.dataset import OfflineDataset
+from founder_gym.data.policies import sb3_policy_weights
 from founder_gym.data.storage import DatasetError
 
 CONFIG_FILE = "td3.json"
@@ -358,11 +358,7 @@ class OfflineTD3:
             np.array(meta["action_space"]["high"], np.float32),
         )
         agent.model = agent._build(int(meta["image_size"]), space)
-        with zipfile.ZipFile(path / MODEL_FILE) as archive, archive.open("policy.pth") as f:
-            import io
-
-            weights = torch.load(io.BytesIO(f.read()), weights_only=True)
-        agent.model.policy.load_state_dict(weights)
+        agent.model.policy.load_state_dict(sb3_policy_weights(path / MODEL_FILE))
         agent.model.policy.set_training_mode(False)
         agent.meta = meta
         return agent

@@ -47,11 +47,6 @@ class GoalPolicy:
         self.goal_every = goal_every
         self.discrete = discrete
         self.generator = torch.Generator().manual_seed(seed)
-        self.seed = seed
-
-    def reseed(self, seed: int) -> None:
-        self.generator = torch.Generator().manual_seed(seed)
-        torch.manual_seed(seed)
 
     def initial_state(self, n: int) -> PolicyState:
         c = self.wm.config

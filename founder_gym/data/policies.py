@@ -154,6 +154,18 @@ class RNDReward(gym.Wrapper):
         return obs, value / std, terminated, truncated, info
 
 
+def sb3_policy_weights(path: Path) -> dict[str, Any]:
+    """The ``policy.pth`` state dict inside an SB3 model zip, read with
+    ``torch.load(weights_only=True)`` (the zip's pickled parts are never loaded)."""
+    import io
+    import zipfile
+
+    import torch
+
+    with zipfile.ZipFile(path) as archive, archive.open("policy.pth") as f:
+        return torch.load(io.BytesIO(f.read()), weights_only=True)
+
+
 def sb3_algorithm(space: gym.Space) -> tuple[str, Any]:
     from stable_baselines3 import PPO, SAC
 

@@ -8,8 +8,6 @@ behaviour (a running gait, a flip) rather than the reset pose.
 
 from __future__ import annotations
 
-import io
-import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -31,17 +29,13 @@ def expert_path(dataset: str | Path, task: str) -> Path:
 
 def load_expert(path: Path, env: gym.Env) -> Any:
     """An SB3 SAC/PPO model over the env's privileged state, weights from ``path``."""
-    import torch
-
-    from founder_gym.data.policies import sb3_algorithm
+    from founder_gym.data.policies import sb3_algorithm, sb3_policy_weights
 
     if not path.is_file():
         raise FileNotFoundError(f"no saved expert at {path}; collect the task's expert data first")
     _, algorithm = sb3_algorithm(env.action_space)
     model = algorithm("MlpPolicy", env, seed=0, verbose=0, device="cpu")
-    with zipfile.ZipFile(path) as archive, archive.open("policy.pth") as f:
-        weights = torch.load(io.BytesIO(f.read()), weights_only=True)
-    model.policy.load_state_dict(weights)
+    model.policy.load_state_dict(sb3_policy_weights(path))
     return model
 
 

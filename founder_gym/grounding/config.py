@@ -18,8 +18,32 @@ def _check_positive(config: Any, names: tuple[str, ...]) -> None:
 
 
 @dataclass(frozen=True)
-class MappingConfig:
-    """The mapping function Q(z | e) and its autoencoder decoder P(e | z).
+class StageTraining:
+    """Training settings shared by the grounding modules.
+
+    Attributes:
+        steps, batch_size, lr: training.
+        checkpoint_every, log_every: steps between checkpoints / TensorBoard scalars.
+        holdout_every: every n-th episode is held out for the diagnostic.
+        seed: seed of weights and batches.
+    """
+
+    steps: int = 5000
+    batch_size: int = 256
+    lr: float = 3e-4
+    checkpoint_every: int = 1000
+    log_every: int = 50
+    holdout_every: int = 10
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        _check_positive(self, ("steps", "batch_size", "lr", "checkpoint_every", "log_every"))
+
+
+@dataclass(frozen=True)
+class MappingConfig(StageTraining):
+    """The mapping function Q(z | e) and its autoencoder decoder P(e | z) (also the sizes of
+    WM-CLIP's reverse map and GenRL's connector), plus :class:`StageTraining`'s fields.
 
     Attributes:
         units: width of the hidden layers.
@@ -29,10 +53,6 @@ class MappingConfig:
         kl_scale: weight of the KL terms.
         recon_scale: weight of the embedding reconstruction (MSE of the L2-normalised
             embedding, i.e. a unit-variance Gaussian log-likelihood up to a constant).
-        steps, batch_size, lr: training.
-        checkpoint_every, log_every: steps between checkpoints / TensorBoard scalars.
-        holdout_every: every n-th episode is held out for the diagnostic.
-        seed: seed of weights and batches.
     """
 
     units: int = 512
@@ -41,46 +61,27 @@ class MappingConfig:
     min_std: float = 0.1
     kl_scale: float = 1.0
     recon_scale: float = 1.0
-    steps: int = 5000
-    batch_size: int = 256
-    lr: float = 3e-4
-    checkpoint_every: int = 1000
-    log_every: int = 50
-    holdout_every: int = 10
-    seed: int = 0
 
     def __post_init__(self) -> None:
-        _check_positive(
-            self,
-            (
-                "units",
-                "ensemble",
-                "min_std",
-                "steps",
-                "batch_size",
-                "lr",
-                "checkpoint_every",
-                "log_every",
-            ),
-        )
+        super().__post_init__()
+        _check_positive(self, ("units", "ensemble", "min_std"))
         if self.layers < 1:
             raise ValueError(f"MappingConfig.layers must be >= 1, got {self.layers!r}")
 
 
 @dataclass(frozen=True)
-class DistanceConfig:
-    """The temporal-distance predictor D(z_t, z_g).
+class DistanceConfig(StageTraining):
+    """The temporal-distance predictor D(z_t, z_g), plus :class:`StageTraining`'s fields.
 
     Attributes:
         units, layers: MLP over ``concat(z_t, z_g)``.
+        stoch_only: predict from the stochastic parts only (GenRL-TempD's variant).
         bins: two-hot bins evenly spaced in ``[0, 1]``.
         seq_len: ``T``: positives are pairs ``(z_t, z_{t+c})``, ``0 <= c < T`` of one episode,
             target ``c / T``.
         negative_fraction: share of each batch drawn from two different episodes (target 1).
         goal_probs_fraction: share of pairs whose goal side is given as class probabilities
             instead of a one-hot sample (goals from the mapping function are means).
-        stoch_only: predict from the stochastic parts only (GenRL-TempD's variant).
-        steps, batch_size, lr, checkpoint_every, log_every, holdout_every, seed: training.
     """
 
     units: int = 512
@@ -90,28 +91,10 @@ class DistanceConfig:
     seq_len: int = 64
     negative_fraction: float = 0.25
     goal_probs_fraction: float = 0.5
-    steps: int = 5000
-    batch_size: int = 256
-    lr: float = 3e-4
-    checkpoint_every: int = 1000
-    log_every: int = 50
-    holdout_every: int = 10
-    seed: int = 0
 
     def __post_init__(self) -> None:
-        _check_positive(
-            self,
-            (
-                "units",
-                "layers",
-                "seq_len",
-                "steps",
-                "batch_size",
-                "lr",
-                "checkpoint_every",
-                "log_every",
-            ),
-        )
+        super().__post_init__()
+        _check_positive(self, ("units", "layers", "seq_len"))
         if self.bins < 2:
             raise ValueError(f"DistanceConfig.bins must be >= 2, got {self.bins!r}")
         for name in ("negative_fraction", "goal_probs_fraction"):

@@ -24,7 +24,7 @@ from tqdm import tqdm
 
 from founder_gym.data.dataset import OfflineDataset
 from founder_gym.eval.stats import spearman
-from founder_gym.grounding.config import DistanceConfig, MappingConfig
+from founder_gym.grounding.config import DistanceConfig, MappingConfig, StageTraining
 from founder_gym.grounding.distance import PairSampler, TemporalDistance
 from founder_gym.grounding.mapping import MappingFunction
 from founder_gym.grounding.states import EncodedStates, rows_of, split_rows
@@ -67,7 +67,7 @@ def fit(
     batch_loss: Callable[[int], tuple[torch.Tensor, dict[str, torch.Tensor]]],
     out: Path,
     meta: dict[str, Any],
-    config: MappingConfig | DistanceConfig,
+    config: StageTraining,
     resume: bool,
     desc: str,
     progress: bool = True,
@@ -134,6 +134,12 @@ def _rows(
     )
 
 
+def stage_config(out: Path, resume: bool, config: Any, cls: type) -> Any:
+    """A stage's config: the one its checkpoint was trained with when resuming, else
+    ``config`` (default ``cls()``)."""
+    return cls(**read_run_config(out)["config"]) if resume else (config or cls())
+
+
 def _paired(
     run: str | Path, vlm_identity: str
 ) -> tuple[EncodedStates, torch.Tensor, int, WorldModelConfig]:
@@ -161,9 +167,7 @@ def train_reverse(
     from founder_gym.grounding.reverse import ReverseMap
 
     out = reverse_dir(run, vlm_identity)
-    if resume:
-        config = MappingConfig(**read_run_config(out)["config"])
-    config = config or MappingConfig()
+    config = stage_config(out, resume, config, MappingConfig)
     states, embed, frames, _ = _paired(run, vlm_identity)
     train_rows, held_rows, _, _ = _rows(states, config.holdout_every, frames - 1)
     torch.manual_seed(config.seed)
@@ -237,9 +241,7 @@ def train_mapping(
     """Train Q(z | e) on the run's encoded states paired with the dataset's cached clip
     embeddings of ``vlm_identity``. Returns the held-out diagnostic."""
     out = mapping_dir(run, vlm_identity)
-    if resume:
-        config = MappingConfig(**read_run_config(out)["config"])
-    config = config or MappingConfig()
+    config = stage_config(out, resume, config, MappingConfig)
     states, embed, frames, wm = _paired(run, vlm_identity)
     train_rows, held_rows, _, _ = _rows(states, config.holdout_every, frames - 1)
     torch.manual_seed(config.seed)
@@ -297,8 +299,7 @@ def train_distance(
     """Train D(z_t, z_g) on the run's encoded states. Returns the held-out diagnostic."""
     config = config or DistanceConfig()
     out = distance_dir(run, config.stoch_only)
-    if resume:
-        config = DistanceConfig(**read_run_config(out)["config"])
+    config = stage_config(out, resume, config, DistanceConfig)
     states, _, _ = load_states(run)
     _, _, train_eps, held_eps = _rows(states, config.holdout_every, 0)
     sampler = PairSampler(states, train_eps, config)

@@ -12,7 +12,14 @@ import torch
 
 from founder_gym.grounding.config import MappingConfig
 from founder_gym.grounding.connector import Connector
-from founder_gym.grounding.train import GROUNDING_DIR, _paired, _rows, fit, load_trained
+from founder_gym.grounding.train import (
+    GROUNDING_DIR,
+    _paired,
+    _rows,
+    fit,
+    load_trained,
+    stage_config,
+)
 from founder_gym.worldmodel.checkpoint import read_run_config
 from founder_gym.worldmodel.config import model_config_from_dict
 
@@ -33,9 +40,7 @@ def train_connector(
     """Train the connector on (clip embedding at ``t``, posterior ``s_{t-L+1..t}``) pairs.
     Returns the held-out KL."""
     out = connector_dir(run, vlm_identity)
-    if resume:
-        config = MappingConfig(**read_run_config(out)["config"])
-    config = config or MappingConfig()
+    config = stage_config(out, resume, config, MappingConfig)
     states, embed, frames, wm = _paired(run, vlm_identity)
     length = CONNECTOR_LENGTH
     train_rows, held_rows, _, _ = _rows(states, config.holdout_every, max(frames, length) - 1)

@@ -24,7 +24,7 @@ from tqdm import tqdm
 
 from founder_gym.data.dataset import OfflineDataset
 from founder_gym.data.storage import atomic_write_json
-from founder_gym.worldmodel.checkpoint import load_world_model, weights_hash
+from founder_gym.worldmodel.checkpoint import load_world_model, read_run_config, weights_hash
 from founder_gym.worldmodel.rssm import State
 
 ENCODED_DIR = "encoded"
@@ -98,7 +98,7 @@ def encode_dataset(
     """
     data = dataset if isinstance(dataset, OfflineDataset) else OfflineDataset(dataset)
     model = load_world_model(run)
-    config = json.loads((Path(run) / "config.json").read_text())
+    config = read_run_config(run)
     data.check_compatible(config["dataset"]["domain"], model.config.image_size, model.action_dim)
     torch.set_grad_enabled(False)
     weights = weights_hash(run)

@@ -75,8 +75,7 @@ def evaluate(
     sampler = SequenceSampler(dataset, batch_size, context + horizon, seed, episodes=episodes)
     mean = mean_image(dataset, episodes)
     recon, future, copy, meanerr, by_step = [], [], [], [], []
-    fork = torch.random.fork_rng()
-    with fork:
+    with torch.random.fork_rng():
         torch.manual_seed(seed)
         for _ in range(batches):
             batch = sampler.sample()

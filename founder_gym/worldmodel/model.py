@@ -14,16 +14,13 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from founder_gym.distributions import symlog
 from founder_gym.worldmodel.config import WorldModelConfig
 from founder_gym.worldmodel.networks import Decoder, Encoder, mlp, to_model_pixels
 from founder_gym.worldmodel.rssm import RSSM, State
 
 Policy = Callable[[State], torch.Tensor]
 LOSS_TERMS = ("image", "kl_loss", "cont")
-
-
-def symlog(x: torch.Tensor) -> torch.Tensor:
-    return torch.sign(x) * torch.log1p(x.abs())
 
 
 class WorldModel(nn.Module):

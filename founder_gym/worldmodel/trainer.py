@@ -8,6 +8,7 @@ and evaluations run under a forked RNG and never disturb training.
 
 from __future__ import annotations
 
+import json
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -220,8 +221,6 @@ def train_world_model(
         for name, value in quality.as_dict().items():
             if isinstance(value, float):
                 writer.add_scalar(f"eval/{name}", value, step)
-        import json
-
         (run / "eval.json").write_text(json.dumps({"step": step, **quality.as_dict()}, indent=2))
     writer.close()
     return TrainResult(
