@@ -100,7 +100,9 @@ def test_kill_and_resume_loses_nothing_written(tmp_path):
     ]
     proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + 60
-    while time.time() < deadline and len(list((out / "data").glob("[0-9]*"))) < 30:
+    # An episode's folder appears before the metadata commits it: wait for one more
+    # folder than the number of committed episodes the test needs.
+    while time.time() < deadline and len(list((out / "data").glob("[0-9]*"))) < 31:
         time.sleep(0.05)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
