@@ -59,3 +59,45 @@ def test_training_beats_chance_on_held_out_clips(reach_dataset, tmp_path):
     assert recall_at_1 > 2 * chance
     with pytest.raises(FileNotFoundError, match="vlm train"):
         MiniVLM(tmp_path / "missing.safetensors")
+
+
+def test_interrupted_training_resumes_to_the_same_weights(reach_dataset, tmp_path, monkeypatch):
+    import founder_gym.vlm.train_mini as train_module
+    from founder_gym.vlm.mini import load_mini_model
+
+    config = MiniTrainConfig(steps=12, batch_size=8, checkpoint_every=4)
+    straight = train_mini([reach_dataset], tmp_path / "a.safetensors", TINY, config, False)
+
+    calls = {"n": 0}
+    real_loss = train_module.contrastive_loss
+
+    def crash_at_step_ten(*args):
+        calls["n"] += 1
+        if calls["n"] == 10:
+            raise KeyboardInterrupt
+        return real_loss(*args)
+
+    monkeypatch.setattr(train_module, "contrastive_loss", crash_at_step_ten)
+    out = tmp_path / "b.safetensors"
+    with pytest.raises(KeyboardInterrupt):
+        train_mini([reach_dataset], out, TINY, config, False)
+    assert not out.exists() and (train_module.checkpoint_dir(out) / "checkpoint").exists()
+    with pytest.raises(FileExistsError, match="--resume"):
+        train_mini([reach_dataset], out, TINY, config, False)
+    with pytest.raises(ValueError, match="same datasets and recipe"):
+        other = MiniTrainConfig(steps=12, batch_size=8, checkpoint_every=4, lr=1e-2)
+        train_mini([reach_dataset], out, TINY, other, False, resume=True)
+    resumed_steps = []
+
+    def counting_loss(*args):
+        resumed_steps.append(1)
+        return real_loss(*args)
+
+    monkeypatch.setattr(train_module, "contrastive_loss", counting_loss)
+    resumed = train_mini([reach_dataset], out, TINY, config, False, resume=True)
+    assert len(resumed_steps) == 4  # steps 8..11: the checkpoint at step 8, not a restart
+    a, _ = load_mini_model(straight)
+    b, _ = load_mini_model(resumed)
+    for (name, x), y in zip(a.state_dict().items(), b.state_dict().values(), strict=True):
+        torch.testing.assert_close(x, y, atol=2e-3, rtol=0, msg=name)
+    assert not (train_module.checkpoint_dir(out) / "checkpoint").exists()

@@ -50,6 +50,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--steps", type=int, default=3000)
     q.add_argument("--batch-size", type=int, default=64)
     q.add_argument("--seed", type=int, default=0)
+    q.add_argument(
+        "--resume", action="store_true", help="continue from OUT.train/ (same datasets, recipe)"
+    )
     q.set_defaults(func=_train)
     q = vsub.add_parser("eval", help="retrieval and zero-shot task classification on datasets")
     q.add_argument("datasets", nargs="+")
@@ -85,7 +88,8 @@ def _train(args: argparse.Namespace, console: Console) -> int:
     from founder_gym.vlm.train_mini import MiniTrainConfig, train_mini
 
     config = MiniTrainConfig(steps=args.steps, batch_size=args.batch_size, seed=args.seed)
-    path = train_mini([OfflineDataset(d) for d in args.datasets], args.out, config=config)
+    datasets = [OfflineDataset(d) for d in args.datasets]
+    path = train_mini(datasets, args.out, config=config, resume=args.resume)
     console.print(f"wrote {path}")
     return 0
 

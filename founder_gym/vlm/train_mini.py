@@ -8,8 +8,11 @@ whose captions are the same string count as positives of each other (no false ne
 
 from __future__ import annotations
 
+import json
+import math
+import shutil
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +21,7 @@ import torch.nn.functional as F
 from tqdm import trange
 
 from founder_gym.data.dataset import OfflineDataset
+from founder_gym.training_state import load_training_state, write_checkpoint
 from founder_gym.vlm.captions import caption_clip
 from founder_gym.vlm.mini import MiniConfig, MiniVLMModel, load_minilm, minilm_sentences, save_mini
 
@@ -55,6 +59,8 @@ class MiniTrainConfig:
         weight_decay: AdamW weight decay.
         seed: seed of clip sampling, captions and initialisation.
         holdout_every: every n-th episode of each dataset is held out for evaluation.
+        checkpoint_every: steps between resumable checkpoints.
+        log_every: steps between TensorBoard scalars.
     """
 
     steps: int = 3000
@@ -63,6 +69,15 @@ class MiniTrainConfig:
     weight_decay: float = 1e-4
     seed: int = 0
     holdout_every: int = 10
+    checkpoint_every: int = 250
+    log_every: int = 10
+
+    def __post_init__(self) -> None:
+        for name in ("steps", "batch_size", "lr", "holdout_every", "checkpoint_every", "log_every"):
+            if getattr(self, name) <= 0:
+                raise ValueError(
+                    f"MiniTrainConfig.{name} must be positive, got {getattr(self, name)}"
+                )
 
 
 class CaptionedClips:
@@ -135,16 +150,45 @@ def contrastive_loss(
     )
 
 
+def checkpoint_dir(out: str | Path) -> Path:
+    """Where :func:`train_mini` keeps its resumable state for the weights file ``out``."""
+    out = Path(out)
+    return out.with_name(out.name + ".train")
+
+
+def _cosine_lr(config: MiniTrainConfig, step: int) -> float:
+    return 0.5 * config.lr * (1.0 + math.cos(math.pi * step / config.steps))
+
+
 def train_mini(
     datasets: Sequence[OfflineDataset],
     out: str | Path,
     model_config: MiniConfig | None = None,
     config: MiniTrainConfig | None = None,
     progress: bool = True,
+    resume: bool = False,
 ) -> Path:
-    """Train the mini VLM and save it to ``out`` (safetensors)."""
+    """Train the mini VLM and save it to ``out`` (safetensors).
+
+    Every ``config.checkpoint_every`` steps the weights, AdamW state and sampling RNG are
+    written to ``checkpoint_dir(out)``; ``resume=True`` continues from there (same datasets
+    and recipe, checked), so a long run may span sessions. The folder is removed once
+    ``out`` is written.
+
+    Raises:
+        FileExistsError: a checkpoint exists and ``resume`` is not set.
+        CheckpointError: ``resume`` without a checkpoint.
+        ValueError: ``resume`` with other datasets, model or recipe than the checkpoint's.
+    """
     model_config = model_config or MiniConfig()
     config = config or MiniTrainConfig()
+    run = checkpoint_dir(out)
+    recipe = {
+        "datasets": [str(Path(d.root).resolve()) for d in datasets],
+        "episodes": [len(d) for d in datasets],
+        "model": asdict(model_config),
+        "train": asdict(config),
+    }
     torch.manual_seed(config.seed)
     model = MiniVLMModel(model_config)
     sentences_of = SentenceCache()
@@ -156,9 +200,26 @@ def train_mini(
         lr=config.lr,
         weight_decay=config.weight_decay,
     )
-    schedule = torch.optim.lr_scheduler.CosineAnnealingLR(optimizer, config.steps)
-    bar = trange(config.steps, desc="train mini VLM", disable=not progress)
-    for _ in bar:
+    step = 0
+    if resume:
+        state = load_training_state(run, model, optimizer)
+        saved = json.loads(json.dumps(state["recipe"]))
+        if saved != json.loads(json.dumps(recipe)):
+            raise ValueError(
+                f"{run} was trained with {saved}, not {recipe}; resume with the same "
+                "datasets and recipe or remove the folder"
+            )
+        step = int(state["step"])
+        clips.rng.bit_generator.state = state["sampler_rng"]
+    elif (run / "checkpoint").exists():
+        raise FileExistsError(f"{run} holds an unfinished training; pass --resume or remove it")
+    from torch.utils.tensorboard import SummaryWriter
+
+    writer = SummaryWriter(str(run / "tb"), purge_step=step)
+    bar = trange(step, config.steps, desc="train mini VLM", disable=not progress)
+    for step in bar:
+        for group in optimizer.param_groups:
+            group["lr"] = _cosine_lr(config, step)
         frames, captions = clips.sample(config.batch_size)
         sentences = sentences_of(captions)
         # fp32: bf16 autocast makes these small convolutions 6-20x slower on CPU (measured).
@@ -166,10 +227,26 @@ def train_mini(
         text = model.embed_sentence(sentences)
         scale = model.log_inv_temperature.exp().clamp(max=MAX_LOGIT_SCALE)
         loss = contrastive_loss(video, text, captions, scale)
+        if not torch.isfinite(loss):
+            raise FloatingPointError(
+                f"mini VLM loss is {float(loss)} at step {step}; the last checkpoint is kept"
+            )
         optimizer.zero_grad()
         loss.backward()
         optimizer.step()
-        schedule.step()
         bar.set_postfix(loss=f"{loss.item():.3f}", temp=f"{1 / scale.item():.3f}")
+        if (step + 1) % config.log_every == 0:
+            writer.add_scalar("mini_vlm/loss", loss.item(), step + 1)
+            writer.add_scalar("mini_vlm/temperature", 1 / scale.item(), step + 1)
+        if (step + 1) % config.checkpoint_every == 0 and step + 1 < config.steps:
+            state = {
+                "step": step + 1,
+                "recipe": recipe,
+                "sampler_rng": clips.rng.bit_generator.state,
+            }
+            write_checkpoint(run, model, optimizer, state)
+    writer.close()
     domains = sorted({d.domain for d in datasets})
-    return save_mini(model.eval(), out, {"domains": ",".join(domains), "steps": str(config.steps)})
+    path = save_mini(model.eval(), out, {"domains": ",".join(domains), "steps": str(config.steps)})
+    shutil.rmtree(run / "checkpoint", ignore_errors=True)
+    return path

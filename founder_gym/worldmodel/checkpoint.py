@@ -16,106 +16,40 @@ while writing leaves the previous checkpoint intact.
 from __future__ import annotations
 
 import hashlib
-import json
-import os
-import shutil
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
 import torch
-from safetensors.torch import load_file, save_file
+from safetensors.torch import load_file
 
+from founder_gym.training_state import (  # noqa: F401 (re-exported)
+    CHECKPOINT_DIR,
+    CONFIG_FILE,
+    OPTIMIZER_FILE,
+    RNG_FILE,
+    STATE_FILE,
+    WEIGHTS_FILE,
+    CheckpointError,
+    load_training_state,
+    read_state,
+    write_checkpoint,
+    write_run_config,
+)
+from founder_gym.training_state import read_run_config as _read_run_config
 from founder_gym.worldmodel.config import (
     WorldModelConfig,
     model_config_from_dict,
 )
 
-CONFIG_FILE = "config.json"
-CHECKPOINT_DIR = "checkpoint"
-WEIGHTS_FILE = "model.safetensors"
-OPTIMIZER_FILE = "optimizer.pt"
-STATE_FILE = "state.json"
-RNG_FILE = "rng.pt"
-
-
-class CheckpointError(FileNotFoundError):
-    """A run directory without a usable checkpoint or config."""
-
-
-def write_checkpoint(
-    run: Path, model: torch.nn.Module, optimizer: torch.optim.Optimizer, state: dict[str, Any]
-) -> Path:
-    """Write weights, optimiser state, ``state`` (JSON) and the torch RNG state atomically."""
-    final = run / CHECKPOINT_DIR
-    tmp = run / f".{CHECKPOINT_DIR}.tmp"
-    old = run / f".{CHECKPOINT_DIR}.old"
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir(parents=True)
-    tensors = {k: v.detach().contiguous().cpu() for k, v in model.state_dict().items()}
-    save_file(tensors, str(tmp / WEIGHTS_FILE))
-    torch.save(optimizer.state_dict(), tmp / OPTIMIZER_FILE)
-    torch.save({"torch": torch.get_rng_state()}, tmp / RNG_FILE)
-    (tmp / STATE_FILE).write_text(json.dumps(state, indent=2))
-    if final.exists():
-        shutil.rmtree(old, ignore_errors=True)
-        os.replace(final, old)
-    os.replace(tmp, final)
-    shutil.rmtree(old, ignore_errors=True)
-    return final
-
-
-def _recover(run: Path) -> None:
-    """Finish a replacement a crash interrupted (the old checkpoint was moved aside)."""
-    final, old = run / CHECKPOINT_DIR, run / f".{CHECKPOINT_DIR}.old"
-    if not final.exists() and old.exists():
-        os.replace(old, final)
-
-
-def read_state(run: str | Path) -> dict[str, Any]:
-    """The ``state.json`` of a run's checkpoint.
-
-    Raises:
-        CheckpointError: no checkpoint in ``run``.
-    """
-    run = Path(run)
-    _recover(run)
-    path = run / CHECKPOINT_DIR / STATE_FILE
-    if not path.exists():
-        raise CheckpointError(f"{run}: no world-model checkpoint ({path} is missing)")
-    return json.loads(path.read_text())
-
-
-def load_training_state(
-    run: Path, model: torch.nn.Module, optimizer: torch.optim.Optimizer
-) -> dict[str, Any]:
-    """Restore weights, optimiser and RNG state; returns ``state.json``."""
-    state = read_state(run)
-    ckpt = run / CHECKPOINT_DIR
-    model.load_state_dict(load_file(str(ckpt / WEIGHTS_FILE)))
-    optimizer.load_state_dict(torch.load(ckpt / OPTIMIZER_FILE, weights_only=True))
-    rng = torch.load(ckpt / RNG_FILE, weights_only=True)
-    torch.set_rng_state(rng["torch"])
-    return state
-
 
 def read_run_config(run: str | Path) -> dict[str, Any]:
-    """``config.json`` of a run.
+    """``config.json`` of a world-model run.
 
     Raises:
         CheckpointError: missing.
     """
-    path = Path(run) / CONFIG_FILE
-    if not path.exists():
-        raise CheckpointError(f"{run}: not a world-model run ({path} is missing)")
-    return json.loads(path.read_text())
-
-
-def write_run_config(run: Path, payload: dict[str, Any]) -> None:
-    run.mkdir(parents=True, exist_ok=True)
-    tmp = run / f".{CONFIG_FILE}.tmp"
-    tmp.write_text(json.dumps(payload, indent=2, sort_keys=True))
-    os.replace(tmp, run / CONFIG_FILE)
+    return _read_run_config(run, "world-model")
 
 
 def weights_hash(run: str | Path) -> str:
