@@ -20,3 +20,20 @@ def test_learn_refuses_bad_prompt_videos(tmp_path, capsys):
 def test_evaluate_refuses_a_missing_agent(tmp_path, capsys):
     assert main(["evaluate", str(tmp_path / "none"), "--task", "reach-top-left"]) == 2
     assert "not a saved FOUNDER agent" in capsys.readouterr().out
+
+
+def test_learn_refuses_bad_stage_steps(tmp_path, capsys):
+    base = ["learn", "reach", "--dataset", str(tmp_path), "--out", str(tmp_path / "a")]
+    assert main([*base, "--prompt", "go left", "--stage-steps", "wm:100"]) == 2
+    assert "STAGE=STEPS, got 'wm:100'" in capsys.readouterr().out
+    assert main([*base, "--prompt", "go left", "--stage-steps", "critic=100"]) == 2
+    assert "unknown stage 'critic'" in capsys.readouterr().out
+
+
+def test_stage_steps_replace_the_preset_budgets():
+    from founder_gym.agents import Founder
+
+    agent = Founder("reach", preset="tiny", stage_steps={"wm": 7, "behavior": 9, "aligner": 5})
+    config = agent.config(64)
+    assert (config.wm_train.steps, config.behavior.steps, config.aligner_steps) == (7, 9, 5)
+    assert config.mapping.steps == Founder("reach", preset="tiny").config(64).mapping.steps

@@ -92,6 +92,8 @@ def test_prompts_give_policies_that_reach_the_corner(trained, tmp_path):
     by_video = final_distance(agent)
     agent.learn_prompt(get_task(TASK).prompt)
     by_text = final_distance(agent)
+    behaviour = sorted(p.name for p in (agent.run / "behavior").iterdir())
+    assert len(behaviour) == 2 and all(name.endswith("-seed0") for name in behaviour)
     assert by_video < 0.6 * random, (by_video, random)
     assert by_text < 0.6 * random, (by_text, random)
 

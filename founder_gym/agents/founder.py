@@ -28,6 +28,7 @@ from founder_gym.agents.stages import (
     founder_config,
     pretrain_grounding,
     pretrain_world_model,
+    with_stage_steps,
 )
 from founder_gym.behavior.config import BehaviorConfig
 from founder_gym.behavior.policy import GoalPolicy, PolicyState
@@ -87,6 +88,12 @@ class Founder:
         progress: progress bars.
         config: every stage's config, in place of the preset's (its ``wm.image_size`` must
             match the dataset's).
+        stage_steps: gradient-step budgets that replace the config's, by stage name
+            (``wm``, ``mapping``, ``distance``, ``behavior``, ``aligner``).
+
+    Pretraining stages are shared by every prompt, reward and seed of a run directory
+    (each is trained once, with the seed it was first run with); ``seed`` seeds the
+    behaviour stage, which has one folder per reward, prompt and seed.
     """
 
     def __init__(
@@ -100,6 +107,7 @@ class Founder:
         seed: int = 0,
         progress: bool = True,
         config: FounderConfig | None = None,
+        stage_steps: dict[str, int] | None = None,
     ) -> None:
         if reward not in REWARDS:
             raise ValueError(f"reward must be one of {REWARDS}, got {reward!r}")
@@ -107,6 +115,8 @@ class Founder:
         self.preset, self.reward, self.seed, self.progress = preset, reward, seed, progress
         founder_config(preset)  # validates the preset name
         self._config = config
+        self.stage_steps = dict(stage_steps or {})
+        with_stage_steps(founder_config(preset), self.stage_steps)  # validates the names
         self._vlm_spec = vlm
         self._vlm_kwargs = dict(vlm_kwargs or {})
         self._vlm: Any = None if isinstance(vlm, str) else vlm
@@ -141,8 +151,10 @@ class Founder:
                     f"the agent's world model takes {self._config.wm.image_size}-pixel images, "
                     f"the dataset has {image_size}"
                 )
-            return self._config
-        return founder_config(self.preset, image_size, self.seed)
+            return with_stage_steps(self._config, self.stage_steps)
+        return with_stage_steps(
+            founder_config(self.preset, image_size, self.seed), self.stage_steps
+        )
 
     def pretrain(self, dataset: str | Path | OfflineDataset) -> Founder:
         """Run the pretraining stages that are not done yet (resuming partial ones)."""
@@ -232,7 +244,7 @@ class Founder:
                 freeze(stoch_distance)
             genrl = genrl_reward(target, wm.config.deter, stoch_distance)
             goal = target.mean(1)  # the policy is conditioned on the target's mean state
-        out = self.run / "behavior" / f"{self.reward}-{prompt_key(prompt)}"
+        out = self.run / "behavior" / f"{self.reward}-{prompt_key(prompt)}-seed{self.seed}"
         resume = (out / "checkpoint").exists()
         discrete = dataset.discrete
         meta = {

@@ -54,6 +54,33 @@ def founder_config(preset: str, image_size: int = 64, seed: int = 0) -> FounderC
     return FounderConfig(wm.model, wm.train, mapping, distance, behavior, ALIGNER_STEPS[preset])
 
 
+STAGES = ("wm", "mapping", "distance", "behavior", "aligner")
+
+
+def with_stage_steps(config: FounderConfig, stage_steps: dict[str, int]) -> FounderConfig:
+    """``config`` with the gradient-step budgets of ``stage_steps`` (stage name -> steps).
+
+    Raises:
+        ValueError: an unknown stage name or a budget below 1.
+    """
+    from dataclasses import replace
+
+    for name, steps in stage_steps.items():
+        if name not in STAGES:
+            raise ValueError(f"unknown stage {name!r} in stage steps; stages are {STAGES}")
+        if int(steps) < 1:
+            raise ValueError(f"stage {name!r}: steps must be at least 1, got {steps}")
+    changes = {}
+    for name, steps in stage_steps.items():
+        if name == "aligner":
+            changes["aligner_steps"] = int(steps)
+        elif name == "wm":
+            changes["wm_train"] = replace(config.wm_train, steps=int(steps))
+        else:
+            changes[name] = replace(getattr(config, name), steps=int(steps))
+    return replace(config, **changes)
+
+
 def _done(directory: Path, steps: int) -> bool:
     try:
         return int(read_state(directory)["step"]) >= steps

@@ -24,7 +24,15 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--reward", default="temporal_distance", choices=REWARD_CHOICES)
     p.add_argument("--run", help="stage directory (default runs/founder/{domain}-{preset})")
     p.add_argument("--steps", type=int, help="behaviour gradient steps (default: the preset's)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="seed of the behaviour stage")
+    p.add_argument(
+        "--stage-steps",
+        nargs="+",
+        default=[],
+        metavar="STAGE=STEPS",
+        help="gradient-step budgets replacing the preset's, e.g. wm=1000 mapping=3000 "
+        "(stages: wm, mapping, distance, behavior, aligner)",
+    )
     p.add_argument("--out", required=True, help="where the agent is saved")
     from founder_gym.cli.vlm_commands import _vlm_arguments
 
@@ -76,11 +84,24 @@ def _load_prompt_video(path: str) -> np.ndarray:
     return video
 
 
+def _stage_steps(items: list[str]) -> dict[str, int]:
+    out = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        if not sep or not value.strip().isdigit():
+            raise ValueError(f"--stage-steps takes STAGE=STEPS, got {item!r}")
+        out[name.strip()] = int(value)
+    return out
+
+
 def _learn(args: argparse.Namespace, console: Console) -> int:
     from founder_gym.agents import Founder
+    from founder_gym.agents.stages import founder_config, with_stage_steps
     from founder_gym.cli.vlm_commands import vlm_from_args
 
     prompt = args.prompt if args.prompt is not None else _load_prompt_video(args.prompt_video)
+    stage_steps = _stage_steps(args.stage_steps)
+    with_stage_steps(founder_config(args.preset), stage_steps)  # refuse bad names early
     agent = Founder(
         args.env,
         vlm=vlm_from_args(args),
@@ -88,6 +109,7 @@ def _learn(args: argparse.Namespace, console: Console) -> int:
         reward=args.reward,
         run_dir=args.run,
         seed=args.seed,
+        stage_steps=stage_steps,
     )
     agent.learn(args.dataset, prompt, total_steps=args.steps)
     console.print(f"saved the agent to {agent.save(args.out)}")
