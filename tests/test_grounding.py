@@ -176,3 +176,13 @@ def test_connector_learns_a_sequence():
     seq = conn.sequence(embed)
     assert seq.shape == (2, 4, WM.stoch * WM.classes)
     assert (seq.reshape(2, 4, WM.stoch, WM.classes)[..., 0] > 0.8).all()
+
+
+def test_distance_split_first_layer_equals_the_concatenated_input():
+    torch.manual_seed(0)
+    d = TemporalDistance(12, DistanceConfig(units=16, layers=2))
+    state, goal = torch.randn(3, 5, 12), torch.randn(3, 1, 12)
+    full = d.net(torch.cat([state, goal.expand_as(state)], -1))
+    torch.testing.assert_close(d.logits(state, goal), full)
+    with pytest.raises(ValueError, match="12 features, got 12 and 7"):
+        d.logits(state, torch.randn(3, 1, 7))

@@ -95,7 +95,9 @@ BEHAVIOR_PRESETS: dict[str, BehaviorConfig] = {
         log_every=20,
         entropy=1e-3,
     ),
-    "small": BehaviorConfig(units=256, actor_lr=1e-4, critic_lr=1e-4, steps=2000),
+    # 64 start states x 16 imagined steps: about 1 s per step on one CPU core (a batch
+    # of 256 takes 4 s); the higher learning rate suits the short CPU budgets.
+    "small": BehaviorConfig(units=256, actor_lr=3e-4, critic_lr=3e-4, batch_size=64, steps=2000),
     "paper": BehaviorConfig(
         units=1024, layers=4, batch_size=1024, steps=50_000, checkpoint_every=5000
     ),

@@ -28,7 +28,7 @@ def temporal_distance_reward(distance: nn.Module) -> RewardFn:
     """``r = -D(z_t, z_g)`` over features ``(N, H, F)`` and goals ``(N, F)`` -> ``(N, H)``."""
 
     def reward(feat: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
-        return -distance(feat, goal[:, None].expand_as(feat))
+        return -distance(feat, goal[:, None])
 
     return reward
 

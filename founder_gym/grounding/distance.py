@@ -29,13 +29,21 @@ class TemporalDistance(nn.Module):
         self.twohot = TwoHot(config.bins, 0.0, 1.0)
 
     def logits(self, state: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
-        """``(..., F)`` state and goal features -> ``(..., bins)`` logits."""
+        """``(..., F)`` state and goal features -> ``(..., bins)`` logits.
+
+        ``goal`` may broadcast against ``state`` (e.g. ``(N, 1, F)`` goals for ``(N, H, F)``
+        imagined states): the first layer, linear in ``concat(state, goal)``, is split into
+        its state and goal halves so each goal row is multiplied once.
+        """
         if state.shape[-1] != self.feat_size or goal.shape[-1] != self.feat_size:
             raise ValueError(
                 f"distance inputs must have {self.feat_size} features, got "
                 f"{state.shape[-1]} and {goal.shape[-1]}"
             )
-        return self.net(torch.cat([state, goal], -1))
+        first = self.net[0]
+        w_state, w_goal = first.weight.split(self.feat_size, dim=1)
+        x = state @ w_state.T + goal @ w_goal.T
+        return self.net[1:](x)
 
     def forward(self, state: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
         """Predicted normalised distance ``(...)`` in ``[0, 1]``."""
