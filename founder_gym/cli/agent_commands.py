@@ -20,6 +20,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     prompt = p.add_mutually_exclusive_group(required=True)
     prompt.add_argument("--prompt", help="text prompt")
     prompt.add_argument("--prompt-video", help="a .npy file holding a uint8 (8, H, W, 3) video")
+    prompt.add_argument("--task", help="use this task's prompt (the paper's), e.g. cheetah-run")
     p.add_argument("--preset", default="small", help="tiny, small (default) or paper")
     p.add_argument("--reward", default="temporal_distance", choices=REWARD_CHOICES)
     p.add_argument("--run", help="stage directory (default runs/founder/{domain}-{preset})")
@@ -99,7 +100,14 @@ def _learn(args: argparse.Namespace, console: Console) -> int:
     from founder_gym.agents.stages import founder_config, with_stage_steps
     from founder_gym.cli.vlm_commands import vlm_from_args
 
-    prompt = args.prompt if args.prompt is not None else _load_prompt_video(args.prompt_video)
+    if args.task is not None:
+        from founder_gym.tasks import get_task
+
+        prompt = get_task(args.task).prompt
+    elif args.prompt is not None:
+        prompt = args.prompt
+    else:
+        prompt = _load_prompt_video(args.prompt_video)
     stage_steps = _stage_steps(args.stage_steps)
     with_stage_steps(founder_config(args.preset), stage_steps)  # refuse bad names early
     agent = Founder(

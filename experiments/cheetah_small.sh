@@ -1,0 +1,49 @@
+#!/usr/bin/env bash
+# FOUNDER and FOUNDER w/o TempD on cheetah stand and run at the small preset, 2 seeds,
+# evaluated with the tasks' ground-truth rewards, then one comparison table.
+#
+# Every stage is resumable and skipped when done, so rerunning the script continues where
+# a stopped run left off. The first agent runs alone (it trains the shared pretraining
+# stages: world model, encoding, clip embeddings, aligner, mapping, distance); the others
+# then run JOBS at a time with one thread each.
+#
+#   bash experiments/cheetah_small.sh            # defaults below
+#   STEPS="wm=1000 behavior=500" bash experiments/cheetah_small.sh
+set -euo pipefail
+FG=${FG:-.venv/bin/founder-gym}
+DATA=${DATA:-runs/datasets/cpu-small-cheetah-v0}
+RUN=${RUN:-runs/founder/cheetah-small}
+AGENTS=${AGENTS:-runs/agents/cheetah-small}
+STEPS=${STEPS:-"wm=1000 behavior=1000"}
+SEEDS=${SEEDS:-"0 1"}
+REWARDS=${REWARDS:-"temporal_distance cosine"}
+TASKS=${TASKS:-"cheetah-stand cheetah-run"}
+EPISODES=${EPISODES:-5}
+JOBS=${JOBS:-2}
+export MUJOCO_GL=${MUJOCO_GL:-egl}
+
+one() {  # reward task seed
+  local out="$AGENTS/$1-$2-seed$3"
+  if [ ! -f "$out/agent.json" ]; then
+    # shellcheck disable=SC2086
+    "$FG" learn cheetah --dataset "$DATA" --run "$RUN" --task "$2" --reward "$1" \
+      --seed "$3" --stage-steps $STEPS --out "$out"
+  fi
+  # Evaluation episodes use env seed 0 for every agent (the same start states).
+  [ -f "$out/eval/$2-v0-seed0.json" ] ||
+    "$FG" evaluate "$out" --task "$2" --episodes "$EPISODES" --seed 0
+}
+export -f one
+export FG DATA RUN AGENTS STEPS EPISODES
+
+jobs=()
+for reward in $REWARDS; do for task in $TASKS; do for seed in $SEEDS; do
+  jobs+=("$reward $task $seed")
+done; done; done
+start=$(date +%s)
+# shellcheck disable=SC2086
+one ${jobs[0]}
+printf '%s\n' "${jobs[@]:1}" |
+  OMP_NUM_THREADS=1 xargs -P "$JOBS" -L 1 bash -c 'one "$@"' _
+"$FG" compare "$AGENTS"/*/ --tasks $TASKS --out "$AGENTS/results"
+echo "wall time: $(( $(date +%s) - start )) s"
