@@ -1,102 +1,237 @@
-"""``make demo``: the end-to-end job on the embedded defaults.
+"""``make demo``: the whole pipeline on the embedded defaults, about 30 minutes on 2 cores.
 
-At this stage of the project it lists the tasks and rolls out a random policy on every
-task, writing a GIF grid of each rollout's first frames and a table of random returns.
+1. collect a small reward-free cheetah dataset (random, RND exploration, SAC training runs);
+2. pretrain FOUNDER's stages: world model, encoding, mini-VLM clip embeddings, aligner,
+   mapping function, temporal-distance predictor;
+3. learn "standing on the floor like a human" and "running like a quadruped" in imagination;
+4. train the offline TD3 baseline (VLM rewards) for one of them;
+5. evaluate FOUNDER, TD3 and a random policy with the tasks' ground-truth rewards, print the
+   comparison table and write the run's report.
+
+Every stage shows progress and is skipped when its output exists, so a second run reuses
+what the first finished (and a stopped run continues where it stopped).
 """
 
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+import time
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from rich.console import Console
-from rich.progress import Progress
 from rich.table import Table
 
-from founder_gym.eval.media import label_video, video_grid, write_gif
-from founder_gym.eval.rollouts import RolloutResult, random_rollout
-from founder_gym.registry import registered_ids
-from founder_gym.reports import tasks_table
-from founder_gym.tasks import get_task
+from founder_gym.data.recipes import Part
+
+DEMO_STAGE_STEPS = {"wm": 250, "aligner": 500, "mapping": 1000, "distance": 500, "behavior": 300}
+DEMO_PARTS = (
+    Part("random", "cheetah-stand", 3000),
+    Part("explore", "cheetah-stand", 3000),
+    Part("expert", "cheetah-stand", 7000),
+    Part("expert", "cheetah-run", 7000),
+)
 
 
 @dataclass(frozen=True)
 class DemoConfig:
-    """Settings of the demo job.
+    """Settings of the demo job (the defaults are the ~30-minute CPU demo).
 
     Attributes:
-        out_dir: where the GIF, Markdown table and JSON results go.
-        seed: seed of every rollout.
-        gif_frames: leading frames of each rollout shown in the GIF grid.
-        gif_columns: tasks per row of the grid.
-        env_ids: the tasks to roll out (default: every id whose simulator is installed).
+        out_dir: dataset, FOUNDER run, agents, results and report all go under it.
+        domain: the domain of every task.
+        parts: what the dataset holds (policy, task, transitions).
+        tasks: the tasks FOUNDER learns from their paper prompts (and is evaluated on).
+        td3_task: the task the TD3 baseline learns.
+        preset: FOUNDER's preset (network sizes); ``stage_steps`` sets the budgets.
+        stage_steps: gradient steps per FOUNDER stage.
+        td3_preset, td3_steps: the TD3 baseline's preset and gradient steps.
+        episodes: evaluation episodes per agent and task.
+        seed: seed of collection, training and evaluation.
+        image_size: pixels per image side.
+        env_kwargs: passed to every environment (collection and evaluation).
+        vlm, vlm_kwargs: the VLM (default the embedded mini model).
     """
 
     out_dir: Path = Path("runs/demo")
+    domain: str = "cheetah"
+    parts: tuple[Part, ...] = DEMO_PARTS
+    tasks: tuple[str, ...] = ("cheetah-stand", "cheetah-run")
+    td3_task: str = "cheetah-run"
+    preset: str = "small"
+    stage_steps: dict[str, int] = field(default_factory=lambda: dict(DEMO_STAGE_STEPS))
+    td3_preset: str = "small"
+    td3_steps: int = 1000
+    episodes: int = 3
     seed: int = 0
-    gif_frames: int = 32
-    gif_columns: int = 5
-    env_ids: tuple[str, ...] | None = None
+    image_size: int = 64
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    vlm: Any = "mini"
+    vlm_kwargs: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.td3_task not in self.tasks:
+            raise ValueError(f"td3_task {self.td3_task!r} is not one of the tasks {self.tasks}")
+        if self.episodes < 1 or self.td3_steps < 1:
+            raise ValueError(
+                f"episodes and td3_steps must be >= 1, got {self.episodes}, {self.td3_steps}"
+            )
 
 
-def results_table(results: list[RolloutResult]) -> Table:
-    """A rich table of random-policy returns."""
-    table = Table(title="Random policy, one episode per task")
-    for name in ("task", "steps", "return", "success", "normalized"):
-        table.add_column(name, justify="left" if name == "task" else "right")
-    for r in results:
-        table.add_row(
-            r.env_id, str(r.steps), f"{r.episode_return:.1f}", _success(r), f"{r.normalized:.3f}"
+def _dataset(config: DemoConfig, console: Console) -> Any:
+    from founder_gym.data.collect import collect
+    from founder_gym.data.dataset import OfflineDataset
+
+    root = Path(config.out_dir) / "datasets" / f"demo-{config.domain}-v0"
+    wanted = sum(p.steps for p in config.parts)
+    if root.exists() and OfflineDataset(root).total_steps >= wanted:
+        console.print(f"[1/5] dataset: reusing {root}")
+    else:
+        console.print(f"[1/5] dataset: collecting {wanted} steps into {root}")
+        collect(
+            config.domain,
+            list(config.parts),
+            root,
+            seed=config.seed,
+            image_size=config.image_size,
+            env_kwargs=config.env_kwargs,
         )
+    return OfflineDataset(root)
+
+
+def _founder_agents(config: DemoConfig, data: Any, console: Console) -> dict[str, Path]:
+    from founder_gym.agents import Founder
+    from founder_gym.tasks import get_task
+
+    out = Path(config.out_dir)
+    agents = {}
+    agent = Founder(
+        config.domain,
+        vlm=config.vlm,
+        vlm_kwargs=config.vlm_kwargs,
+        preset=config.preset,
+        run_dir=out / "founder",
+        seed=config.seed,
+        stage_steps=config.stage_steps,
+    )
+    console.print(f"[2/5] FOUNDER pretraining in {agent.run} ({config.stage_steps})")
+    agent.pretrain(data)
+    for task in config.tasks:
+        path = out / "agents" / f"founder-{task}"
+        if not (path / "agent.json").is_file():
+            prompt = get_task(task).prompt
+            console.print(f"[3/5] FOUNDER behaviour for {prompt!r}")
+            agent.learn_prompt(prompt)
+            agent.save(path)
+        agents[task] = path
+    return agents
+
+
+def _td3_agent(config: DemoConfig, data: Any, console: Console) -> Path:
+    from dataclasses import replace
+
+    from founder_gym.baselines.td3 import TD3_PRESETS, OfflineTD3
+    from founder_gym.tasks import get_task
+
+    path = Path(config.out_dir) / "agents" / f"td3-{config.td3_task}"
+    if (path / "td3.json").is_file():
+        console.print(f"[4/5] TD3: reusing {path}")
+        return path
+    prompt = get_task(config.td3_task).prompt
+    console.print(f"[4/5] offline TD3 with VLM rewards for {prompt!r}")
+    td3 = OfflineTD3(
+        config.domain,
+        vlm=config.vlm,
+        vlm_kwargs=config.vlm_kwargs,
+        config=replace(TD3_PRESETS[config.td3_preset], steps=config.td3_steps, seed=config.seed),
+    )
+    td3.learn(data, prompt, log_dir=path / "tb")
+    return td3.save(path)
+
+
+def _evaluate_all(
+    config: DemoConfig, founder: dict[str, Path], td3: Path, console: Console
+) -> list[Path]:
+    import gymnasium as gym
+
+    from founder_gym.agents import Founder
+    from founder_gym.baselines.td3 import OfflineTD3
+    from founder_gym.eval.evaluate import RandomPolicy, evaluate, write_evaluation
+    from founder_gym.tasks import get_task
+
+    out = Path(config.out_dir)
+    jobs: list[tuple[Path, str]] = [(founder[t], t) for t in config.tasks]
+    jobs.append((td3, config.td3_task))
+    randoms = []
+    for task in config.tasks:
+        path = out / "agents" / f"random-{task}"
+        path.mkdir(parents=True, exist_ok=True)
+        (path / "random.json").write_text(json.dumps({"seed": config.seed}))
+        randoms.append(path)
+        jobs.append((path, task))
+    console.print(f"[5/5] evaluating {len(jobs)} agents, {config.episodes} episodes each")
+    for path, task in jobs:
+        env_id = get_task(task).env_id
+        target = path / "eval" / f"{Path(env_id).name}-seed{config.seed}.json"
+        if target.is_file():
+            continue
+        if (path / "td3.json").is_file():
+            policy: Any = OfflineTD3.load(path, env=env_id)
+        elif (path / "random.json").is_file():
+            space = gym.make(env_id, **config.env_kwargs).action_space
+            policy = RandomPolicy(space, config.seed)
+        else:
+            policy = Founder.load(path, env=env_id)
+        result = evaluate(
+            policy,
+            env_id,
+            n_episodes=config.episodes,
+            seed=config.seed,
+            env_kwargs=config.env_kwargs,
+            video_dir=path / "videos",
+        )
+        write_evaluation(path, result, config.seed)
+    return [*founder.values(), td3, *randoms]
+
+
+def _table(result: dict[str, Any]) -> Table:
+    table = Table(title="normalized score (mean +- std over seeds; 1 = expert, 0 = random)")
+    table.add_column("task")
+    for method in result["methods"]:
+        table.add_column(method, justify="right")
+    for row, cells in result["cells"].items():
+        values = []
+        for method in result["methods"]:
+            cell = cells[method]
+            values.append("-" if cell is None else f"{cell['mean']:.3f}")
+        table.add_row(row, *values)
     return table
 
 
-def _success(result: RolloutResult) -> str:
-    return "-" if result.success is None else str(int(result.success))
-
-
-def results_markdown(results: list[RolloutResult]) -> str:
-    """The same table as Markdown."""
-    lines = ["| task | steps | return | normalized |", "|---|---:|---:|---:|"]
-    lines += [
-        f"| {r.env_id} | {r.steps} | {r.episode_return:.1f} | {r.normalized:.3f} |" for r in results
-    ]
-    return "\n".join(lines) + "\n"
-
-
 def run_demo(config: DemoConfig | None = None, console: Console | None = None) -> Path:
-    """Run the demo; return the output directory."""
+    """Run (or finish) the demo; returns the report's path."""
+    from founder_gym.eval.compare import comparison, to_markdown
+    from founder_gym.eval.plots import plot_comparison
+    from founder_gym.eval.report import write_report
+
     config = config or DemoConfig()
     console = console or Console()
-    console.print(tasks_table())
-    ids = list(config.env_ids or registered_ids(runnable=True))
-    results: list[RolloutResult] = []
-    with Progress(console=console) as progress:
-        bar = progress.add_task("random rollouts", total=len(ids))
-        for env_id in ids:
-            progress.update(bar, description=f"random rollout {env_id}")
-            results.append(random_rollout(env_id, config.seed, config.gif_frames))
-            progress.advance(bar)
-    out = Path(config.out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    videos = [label_video(r.frames, get_task(r.env_id).name, scale=2) for r in results]
-    gif = write_gif(out / "random_rollouts.gif", video_grid(videos, config.gif_columns, scale=1))
-    (out / "random_returns.md").write_text(results_markdown(results))
-    (out / "random_returns.json").write_text(
-        json.dumps(
-            [
-                {
-                    "env_id": r.env_id,
-                    "return": r.episode_return,
-                    "success": r.success,
-                    "normalized": r.normalized,
-                }
-                for r in results
-            ],
-            indent=2,
-        )
+    start = time.perf_counter()
+    data = _dataset(config, console)
+    founder = _founder_agents(config, data, console)
+    td3 = _td3_agent(config, data, console)
+    agents = _evaluate_all(config, founder, td3, console)
+    result = comparison(agents, [t.removesuffix("-v0") for t in config.tasks])
+    results = Path(config.out_dir) / "results"
+    results.mkdir(parents=True, exist_ok=True)
+    (results / "comparison.md").write_text(to_markdown(result) + "\n")
+    (results / "comparison.json").write_text(json.dumps(result, indent=2))
+    plot_comparison(result, results / "comparison.png")
+    report = write_report(Path(config.out_dir) / "founder", agents)
+    console.print(_table(result))
+    console.print(
+        f"demo finished in {time.perf_counter() - start:.0f} s; "
+        f"table: {results / 'comparison.md'}; report: {report}"
     )
-    console.print(results_table(results))
-    console.print(f"rollout grid: {gif}\nreturns table: {out / 'random_returns.md'}")
-    return out
+    return report

@@ -1,33 +1,45 @@
-"""The demo job writes its rollout grid and returns table."""
+"""The demo pipeline end to end at toy size: every stage, the table, the report, reuse."""
 
 import json
 
-import imageio.v2 as imageio
-import numpy as np
+from rich.console import Console
 
+from founder_gym.data.recipes import Part
 from founder_gym.demo import DemoConfig, run_demo
-from founder_gym.eval.media import video_grid
+
+TINY_STEPS = {"wm": 60, "aligner": 30, "mapping": 40, "distance": 40, "behavior": 20}
 
 
-def test_demo_on_two_tasks(tmp_path):
-    out = run_demo(
-        DemoConfig(
-            out_dir=tmp_path,
-            env_ids=("founder/reach-center-v0", "founder/cheetah-run-v0"),
-            gif_frames=4,
-        )
+def test_demo_runs_every_stage_and_reuses_them(tmp_path):
+    config = DemoConfig(
+        out_dir=tmp_path,
+        domain="reach",
+        parts=(Part("random", "reach-center", 1500),),
+        tasks=("reach-top-left", "reach-bottom-right"),
+        td3_task="reach-top-left",
+        preset="tiny",
+        stage_steps=TINY_STEPS,
+        td3_preset="tiny",
+        td3_steps=10,
+        episodes=2,
+        image_size=32,
+        env_kwargs={"image_size": 32},
     )
-    results = json.loads((out / "random_returns.json").read_text())
-    assert [r["env_id"] for r in results] == ["founder/reach-center-v0", "founder/cheetah-run-v0"]
-    assert "founder/cheetah-run-v0" in (out / "random_returns.md").read_text()
-    frames = imageio.mimread(out / "random_rollouts.gif")
-    assert len(frames) == 4
+    console = Console(record=True, width=200)
+    report = run_demo(config, console)
+    printed = console.export_text()
+    assert "FOUNDER" in printed and "TD3" in printed and "random" in printed
+    result = json.loads((tmp_path / "results" / "comparison.json").read_text())
+    assert set(result["methods"]) == {"FOUNDER", "TD3", "random"}
+    assert result["cells"]["reach-top-left"]["TD3"]["seeds"] == 1
+    assert result["cells"]["reach-bottom-right"]["TD3"] is None  # TD3 learns one task
+    page = report.read_text()
+    assert "## Agents" in page and "founder-reach-top-left" in page
+    for name in ("founder-reach-top-left", "td3-reach-top-left", "random-reach-bottom-right"):
+        assert list((tmp_path / "agents" / name / "eval").glob("*.json")), name
 
-
-def test_video_grid_pads_and_tiles():
-    a = np.full((3, 4, 4, 3), 10, np.uint8)
-    b = np.full((1, 4, 4, 3), 200, np.uint8)
-    grid = video_grid([a, b, a], columns=2, scale=1)
-    assert grid.shape == (3, 8, 8, 3)
-    assert (grid[2, :4, 4:] == 200).all()  # b holds its last frame
-    assert (grid[:, 4:, 4:] == 0).all()  # empty cell
+    wm_state = (tmp_path / "founder" / "wm" / "checkpoint" / "state.json").read_text()
+    again = Console(record=True, width=200)
+    run_demo(config, again)  # every stage is reused
+    assert "reusing" in again.export_text()
+    assert (tmp_path / "founder" / "wm" / "checkpoint" / "state.json").read_text() == wm_state

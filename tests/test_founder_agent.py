@@ -6,6 +6,8 @@ VLM trained here on captioned clips of it, then every FOUNDER stage at the tiny 
 
 from __future__ import annotations
 
+import json
+import re
 from dataclasses import replace
 
 import gymnasium as gym
@@ -13,6 +15,7 @@ import numpy as np
 import pytest
 import torch
 
+import founder_gym
 from founder_gym.agents.founder import Founder, prompt_key, resolve_domain
 from founder_gym.agents.stages import founder_config
 from founder_gym.data.collect import collect
@@ -231,6 +234,17 @@ def test_offline_td3_baseline_trains_from_the_dataset_and_reloads(trained, tmp_p
     with pytest.raises(FileNotFoundError, match="not a saved offline TD3"):
         OfflineTD3.load(tmp_path / "nothing")
 
+    from founder_gym.cli.main import main
+
+    _, _, root = trained
+    out = tmp_path / "td3-cli"
+    args = ["baseline", "td3", "--dataset", str(data), "--task", TASK, "--preset", "tiny"]
+    args += ["--steps", "20", "--bc", "--out", str(out), "--model", str(root / "mini.safetensors")]
+    assert main(args) == 0
+    cli = OfflineTD3.load(out, env=env_id)
+    assert cli.meta["steps"] == 20 and cli.meta["prompt"] == get_task(TASK).prompt
+    assert cli.config.bc_alpha == 2.5
+
 
 def test_reward_consistency_of_the_temporal_distance_reward(trained):
     from founder_gym.behavior.learner import temporal_distance_reward
@@ -263,3 +277,41 @@ def test_reward_consistency_of_the_temporal_distance_reward(trained):
     ]
     assert main(argv) == 0
     assert (agent.run / "reward_eval" / f"{TASK}.json").exists()
+
+
+def test_report_links_every_stage_and_the_evaluation(trained, tmp_path):
+    from founder_gym.cli.main import main
+
+    agent, _, _ = trained
+    agent.learn_prompt(corner_video())  # done before: no training
+    saved = agent.save(tmp_path / "agent")
+    assert json.loads((saved / "agent.json").read_text())["trained_in"]["run"] == str(agent.run)
+    from founder_gym.eval.pseudo_reward import plot_real_vs_pseudo, pseudo_reward_fn
+
+    loaded = Founder.load(saved, progress=False)  # finds its run's distance predictor
+    result = founder_gym.evaluate(
+        loaded,
+        get_task(TASK).env_id,
+        n_episodes=2,
+        env_kwargs=ENV,
+        video_dir=saved / "videos",
+        trace_fn=pseudo_reward_fn(loaded),
+    )
+    trace = np.asarray(result["trace"])
+    assert trace.shape == np.shape(result["rewards"]) and trace.shape[1] == 2
+    assert np.all(trace <= 0) and np.all(trace >= -1)  # -D, D in [0, 1]
+    (saved / "eval").mkdir()
+    (saved / "eval" / "reach-top-left-v0-seed0.json").write_text(json.dumps(result))
+    plot_real_vs_pseudo(result, saved / "eval" / "reach-top-left-v0-seed0.png")
+    out = tmp_path / "report.md"
+    assert main(["report", str(agent.run), "--agents", str(saved), "--out", str(out)]) == 0
+    page = out.read_text()
+    for heading in ("## World model", "## Grounding", "## Behaviour", "## Agents"):
+        assert heading in page
+    assert "### distance" in page and f"### mapping-{agent.vlm_identity}" in page
+    assert f"{result['mean_normalized']:.4g}" in page
+    assert "real vs pseudo return" in page
+    assert (agent.run / "report" / "behavior_curves.png").stat().st_size > 1000
+    for target in re.findall(r"!\[[^]]*\]\(([^)]+)\)", page):  # every picture exists
+        assert (out.parent / target).is_file(), target
+    assert main(["report", str(tmp_path / "nothing")]) == 2

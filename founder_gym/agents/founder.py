@@ -277,6 +277,7 @@ class Founder:
             embedding=embed,
             behavior_config=config,
             discrete=discrete,
+            behavior_dir=out,
         )
         return self
 
@@ -387,6 +388,11 @@ class Founder:
             "behavior": asdict(p["behavior_config"]),
             "discrete": p["discrete"],
             "feat_size": wm.config.feat_size,
+            # where it was trained (reports link the stages' logs); absent after a reload
+            "trained_in": {
+                "run": str(self.run),
+                "behavior": str(p["behavior_dir"]) if "behavior_dir" in p else None,
+            },
         }
         (tmp / AGENT_FILE).write_text(json.dumps(meta, indent=2))
         if path.exists():
@@ -431,6 +437,7 @@ class Founder:
             reward=meta["reward"],
             seed=meta["seed"],
             progress=progress,
+            run_dir=meta.get("trained_in", {}).get("run"),
         )
         if vlm is not None and agent.vlm.identity != meta["vlm"]["identity"]:
             raise ValueError(

@@ -40,12 +40,34 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     _vlm_arguments(p)
     p.set_defaults(func=_learn)
 
+    p = sub.add_parser("baseline", help="model-free baselines trained offline (SB3)")
+    bsub = p.add_subparsers(dest="baseline", required=True)
+    q = bsub.add_parser("td3", help="offline TD3 (or TD3+BC) with VLM rewards from a dataset")
+    q.add_argument("--dataset", required=True)
+    prompt = q.add_mutually_exclusive_group(required=True)
+    prompt.add_argument("--prompt", help="text prompt")
+    prompt.add_argument("--prompt-video", help="a .npy file holding a uint8 (8, H, W, 3) video")
+    prompt.add_argument("--task", help="use this task's prompt (the paper's)")
+    q.add_argument("--preset", default="small", help="tiny, small (default) or paper")
+    q.add_argument("--steps", type=int, help="gradient steps (default: the preset's)")
+    q.add_argument("--bc", action="store_true", help="TD3+BC (alpha 2.5)")
+    q.add_argument("--seed", type=int, default=0)
+    q.add_argument("--out", required=True, help="where the model is saved (td3.zip, td3.json)")
+    _vlm_arguments(q)
+    q.set_defaults(func=_baseline_td3)
+
     p = sub.add_parser("evaluate", help="evaluate a saved agent on a task (ground-truth reward)")
     p.add_argument("agent", help="directory written by `founder-gym learn --out`")
     p.add_argument("--task", required=True, help="task name or env id")
     p.add_argument("--episodes", type=int, default=10)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--video-dir", help="write a GIF of the episodes here")
+    p.add_argument(
+        "--pseudo",
+        action="store_true",
+        help="also record the agent's own reward along its rollouts and plot real vs pseudo "
+        "return (FOUNDER, w/o TempD, WM-CLIP)",
+    )
     p.set_defaults(func=_evaluate)
 
     p = sub.add_parser("compare", help="Table-1-style comparison of evaluated agents")
@@ -64,6 +86,12 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
 
     _vlm_args(p)
     p.set_defaults(func=_reward_eval)
+
+    p = sub.add_parser("report", help="one Markdown page of a FOUNDER run and its agents")
+    p.add_argument("run", help="FOUNDER run directory (holds founder.json)")
+    p.add_argument("--agents", nargs="*", default=[], help="saved agents to list")
+    p.add_argument("--out", help="Markdown file (default RUN/report.md)")
+    p.set_defaults(func=_report)
 
     p = sub.add_parser("prompt-video", help="render an 8-frame prompt video of a saved expert")
     p.add_argument("--from", dest="dataset", required=True, help="dataset holding experts/")
@@ -95,19 +123,40 @@ def _stage_steps(items: list[str]) -> dict[str, int]:
     return out
 
 
+def _prompt_of(args: argparse.Namespace) -> str | np.ndarray:
+    if args.task is not None:
+        from founder_gym.tasks import get_task
+
+        return get_task(args.task).prompt
+    if args.prompt is not None:
+        return args.prompt
+    return _load_prompt_video(args.prompt_video)
+
+
+def _baseline_td3(args: argparse.Namespace, console: Console) -> int:
+    from dataclasses import replace
+
+    from founder_gym.baselines.td3 import TD3_PRESETS, OfflineTD3
+    from founder_gym.cli.vlm_commands import vlm_from_args
+    from founder_gym.data.dataset import OfflineDataset
+
+    prompt = _prompt_of(args)
+    if args.preset not in TD3_PRESETS:
+        raise ValueError(f"unknown TD3 preset {args.preset!r}; known: {', '.join(TD3_PRESETS)}")
+    config = replace(TD3_PRESETS[args.preset], seed=args.seed)
+    data = OfflineDataset(args.dataset)
+    td3 = OfflineTD3(data.domain, vlm=vlm_from_args(args), bc=args.bc, config=config)
+    td3.learn(data, prompt, total_steps=args.steps, log_dir=Path(args.out) / "tb")
+    console.print(f"saved the baseline to {td3.save(args.out)}")
+    return 0
+
+
 def _learn(args: argparse.Namespace, console: Console) -> int:
     from founder_gym.agents import Founder
     from founder_gym.agents.stages import founder_config, with_stage_steps
     from founder_gym.cli.vlm_commands import vlm_from_args
 
-    if args.task is not None:
-        from founder_gym.tasks import get_task
-
-        prompt = get_task(args.task).prompt
-    elif args.prompt is not None:
-        prompt = args.prompt
-    else:
-        prompt = _load_prompt_video(args.prompt_video)
+    prompt = _prompt_of(args)
     stage_steps = _stage_steps(args.stage_steps)
     with_stage_steps(founder_config(args.preset), stage_steps)  # refuse bad names early
     agent = Founder(
@@ -126,11 +175,28 @@ def _learn(args: argparse.Namespace, console: Console) -> int:
 
 def _evaluate(args: argparse.Namespace, console: Console) -> int:
     from founder_gym.agents import Founder
-    from founder_gym.eval.evaluate import evaluate
+    from founder_gym.eval.evaluate import evaluate, write_evaluation
 
-    agent = Founder.load(args.agent, env=args.task)
+    if (Path(args.agent) / "td3.json").is_file():
+        from founder_gym.baselines.td3 import OfflineTD3
+
+        agent = OfflineTD3.load(args.agent, env=args.task)
+    else:
+        agent = Founder.load(args.agent, env=args.task)
+    trace_fn = None
+    if args.pseudo:
+        from founder_gym.eval.pseudo_reward import pseudo_reward_fn
+
+        if not isinstance(agent, Founder):
+            raise ValueError(f"{args.agent}: --pseudo needs a FOUNDER agent, not offline TD3")
+        trace_fn = pseudo_reward_fn(agent)
     result = evaluate(
-        agent, args.task, n_episodes=args.episodes, seed=args.seed, video_dir=args.video_dir
+        agent,
+        args.task,
+        n_episodes=args.episodes,
+        seed=args.seed,
+        video_dir=args.video_dir,
+        trace_fn=trace_fn,
     )
     console.print(
         f"{result['env_id']}: mean return {result['mean_return']:.1f}, "
@@ -138,9 +204,23 @@ def _evaluate(args: argparse.Namespace, console: Console) -> int:
         + (f", success {result['success_rate']:.2f}" if result["success_rate"] is not None else "")
     )
     out = Path(args.agent) / "eval" / f"{Path(result['env_id']).name}-seed{args.seed}.json"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=2))
-    console.print(f"wrote {out}")
+    if trace_fn is not None:
+        from founder_gym.eval.pseudo_reward import plot_real_vs_pseudo, real_pseudo_correlation
+
+        result["real_pseudo_correlation"] = real_pseudo_correlation(result)
+        picture = plot_real_vs_pseudo(result, out.with_suffix(".png"))
+        console.print(
+            f"real vs pseudo reward: Pearson {result['real_pseudo_correlation']:.3f}; "
+            f"wrote {picture}"
+        )
+    console.print(f"wrote {write_evaluation(args.agent, result, args.seed)}")
+    return 0
+
+
+def _report(args: argparse.Namespace, console: Console) -> int:
+    from founder_gym.eval.report import write_report
+
+    console.print(f"wrote {write_report(args.run, args.agents, args.out)}")
     return 0
 
 

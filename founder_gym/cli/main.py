@@ -2,15 +2,20 @@
 
 Subcommands:
     tasks     print the task table (ids, prompts, normalisation scores)
-    demo      run the end-to-end demo job on the embedded defaults
+    demo      the end-to-end pipeline on the embedded defaults (make demo)
+    tour      a random policy on every task
     collect   collect a reward-free offline dataset (random, explore, expert, recipes)
     dataset   info, view or import-genrl a dataset
     embed     cache the VLM clip embeddings of every dataset step
-    vlm       train the mini VLM or a text-to-video aligner
-    pretrain  pretrain the world model (``pretrain wm``)
+    vlm       train or evaluate the mini VLM, or train a text-to-video aligner
+    pretrain  pretrain the world model, mapping or distance predictor
     encode    store a world model's posterior states of a dataset
     learn     learn a FOUNDER (or baseline) policy for a text or video prompt
     evaluate  evaluate a saved agent with the task's ground-truth reward
+    compare   a Table-1-style table over evaluated agents
+    reward-eval  reward consistency of each method on held-out episodes
+    prompt-video render an 8-frame prompt video of a saved expert
+    report    one Markdown page of a FOUNDER run and its agents
 """
 
 from __future__ import annotations
@@ -41,6 +46,13 @@ def _cmd_demo(args: argparse.Namespace, console: Console) -> int:
     return 0
 
 
+def _cmd_tour(args: argparse.Namespace, console: Console) -> int:
+    from founder_gym.eval.tour import TourConfig, run_tour
+
+    run_tour(TourConfig(out_dir=Path(args.out), seed=args.seed), console)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``founder-gym``."""
     parser = argparse.ArgumentParser(prog="founder-gym", description=__doc__.split("\n")[0])
@@ -49,10 +61,15 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("tasks", help="print the task table")
     p.set_defaults(func=_cmd_tasks)
 
-    p = sub.add_parser("demo", help="run the end-to-end demo")
+    p = sub.add_parser("demo", help="run the end-to-end pipeline demo (~30 min on 2 cores)")
     p.add_argument("--out", default="runs/demo", help="output directory (default: runs/demo)")
-    p.add_argument("--seed", type=int, default=0, help="rollout seed (default: 0)")
+    p.add_argument("--seed", type=int, default=0, help="seed of every stage (default: 0)")
     p.set_defaults(func=_cmd_demo)
+
+    p = sub.add_parser("tour", help="a random policy on every task (GIF grid, returns)")
+    p.add_argument("--out", default="runs/tour", help="output directory (default: runs/tour)")
+    p.add_argument("--seed", type=int, default=0, help="rollout seed (default: 0)")
+    p.set_defaults(func=_cmd_tour)
 
     data_commands.add_commands(sub)
     vlm_commands.add_commands(sub)

@@ -1,7 +1,7 @@
 """A Table-1-style comparison of saved agents from their evaluation files.
 
 Each agent directory holds ``agent.json`` (FOUNDER and its model-based baselines) or
-``td3.json`` (offline TD3), and ``eval/{task}-seed{s}.json`` files written by
+``td3.json`` (offline TD3) or ``random.json`` (the uniform random policy), and ``eval/{task}-seed{s}.json`` files written by
 ``founder-gym evaluate``. Agents of one method (e.g. FOUNDER trained with two seeds) are
 the seeds of that method's cell: the cell is the mean +- std over them of each agent's mean
 normalized score on the task.
@@ -36,7 +36,11 @@ def method_of(agent: Path) -> str:
     if (agent / "td3.json").is_file():
         bc = json.loads((agent / "td3.json").read_text())["config"].get("bc_alpha")
         return "TD3+BC" if bc else "TD3"
-    raise FileNotFoundError(f"{agent} is not a saved agent (no agent.json or td3.json)")
+    if (agent / "random.json").is_file():
+        return "random"
+    raise FileNotFoundError(
+        f"{agent} is not a saved agent (no agent.json, td3.json or random.json)"
+    )
 
 
 def collect_scores(agents: list[str | Path]) -> dict[str, dict[str, list[float]]]:

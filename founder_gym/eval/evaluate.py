@@ -50,6 +50,7 @@ def evaluate(
     env_kwargs: dict[str, Any] | None = None,
     observation_fn: Callable[[Any], Any] | None = None,
     max_steps: int | None = None,
+    trace_fn: Callable[[Any], np.ndarray] | None = None,
 ) -> dict[str, Any]:
     """Evaluate ``policy`` on ``env_id``.
 
@@ -66,11 +67,16 @@ def evaluate(
         observation_fn: maps the env's batched observation to what ``policy`` takes (e.g.
             the wrapper an SB3 model was trained with).
         max_steps: stop after this many steps (default: the task's episode length).
+        trace_fn: called with the policy's state after each ``predict``; returns ``(N,)``
+            values recorded per step (e.g. the agent's pseudo-reward of its current latent
+            state), returned as ``trace`` beside the per-step ground-truth ``rewards``.
 
     Returns:
         ``returns``, ``normalized`` and ``success`` (one per episode; success is ``None``
         for tasks without it), their means ``mean_return``, ``mean_normalized``,
-        ``success_rate``, and ``video`` (the GIF's path or None).
+        ``success_rate``, ``video`` (the GIF's path or None), ``rewards`` (per step,
+        ``(T, N)`` lists; zero after an episode ended) and ``trace`` (likewise, when
+        ``trace_fn`` is given).
 
     Raises:
         ValueError: ``n_episodes < 1`` or an unknown env id.
@@ -93,6 +99,8 @@ def evaluate(
     start = np.ones(n_episodes, bool)
     state = None
     frames: list[np.ndarray] = []
+    rewards: list[list[float]] = []
+    trace: list[list[float]] = []
     limit = max_steps or spec.episode_steps
     for _ in range(limit):
         if video_dir is not None:
@@ -100,8 +108,11 @@ def evaluate(
         action, state = policy.predict(
             observation_fn(obs) if observation_fn else obs, state, start, deterministic
         )
+        if trace_fn is not None:
+            trace.append(np.where(done, 0.0, trace_fn(state)).tolist())
         obs, reward, term, trunc, info = envs.step(action)
         returns += np.where(done, 0.0, reward)
+        rewards.append(np.where(done, 0.0, reward).tolist())
         if "success" in info:
             for i in np.flatnonzero(~done):
                 success[i] = bool(success[i]) or bool(info["success"][i])
@@ -131,4 +142,19 @@ def evaluate(
         "mean_normalized": float(np.mean(normalized)),
         "success_rate": float(np.mean([bool(s) for s in success])) if has_success else None,
         "video": str(video) if video else None,
+        "rewards": rewards,
+        "trace": trace if trace_fn is not None else None,
     }
+
+
+def write_evaluation(agent_dir: str | Path, result: dict[str, Any], seed: int) -> Path:
+    """Store ``result`` as ``agent_dir/eval/{task}-v0-seed{seed}.json`` (what ``compare``
+    and ``report`` read)."""
+    import json
+
+    out = Path(agent_dir) / "eval" / f"{Path(result['env_id']).name}-seed{seed}.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(out.name + ".tmp")
+    tmp.write_text(json.dumps(result))
+    tmp.replace(out)
+    return out

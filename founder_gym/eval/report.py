@@ -1,0 +1,203 @@
+"""``founder-gym report``: one Markdown page for a FOUNDER run and the agents trained in it.
+
+The page links what each stage left on disk (configs, checkpoints, TensorBoard logs,
+open-loop videos, diagnostics, learning curves, rollout GIFs) and shows the figures a
+person wants first (world-model errors, grounding diagnostics, final behaviour metrics,
+evaluation scores). Pictures it draws are written to ``RUN/report/``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+from founder_gym.eval.plots import plot_curves
+
+REPORT_FILE = "report.md"
+CURVE_KEYS = ("reward", "return", "entropy")
+BEHAVIOR_KEYS = ("reward", "return", "entropy", "steps_per_s")
+
+
+def _read_json(path: Path) -> dict[str, Any] | None:
+    return json.loads(path.read_text()) if path.is_file() else None
+
+
+def _link(target: Path, base: Path) -> str:
+    return os.path.relpath(target, base)
+
+
+def _number(value: Any) -> str:
+    if isinstance(value, float):
+        return f"{value:.4g}"
+    return str(value)
+
+
+def _table(header: list[str], rows: list[list[Any]]) -> list[str]:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(_number(v) for v in row) + " |" for row in rows]
+    return [*lines, ""]
+
+
+def _step(stage: Path) -> int | None:
+    state = _read_json(stage / "checkpoint" / "state.json")
+    return None if state is None else int(state["step"])
+
+
+def _world_model(wm: Path, base: Path) -> list[str]:
+    lines = ["## World model", ""]
+    config = _read_json(wm / "config.json")
+    if config is None:
+        return [*lines, "Not trained yet.", ""]
+    model, train = config["model"], config["train"]
+    lines += _table(
+        ["trained steps", "of", "deter", "stoch", "image", "batch", "dataset"],
+        [
+            [
+                _step(wm),
+                train["steps"],
+                model["deter"],
+                f"{model['stoch']}x{model['classes']}",
+                model["image_size"],
+                f"{train['batch_size']}x{train['seq_len']}",
+                config["dataset"]["root"],
+            ]
+        ],
+    )
+    quality = _read_json(wm / "eval.json")
+    if quality:
+        rows = [[k, v] for k, v in quality.items() if isinstance(v, int | float)]
+        lines += ["Held-out quality (MSE per pixel):", "", *_table(["measure", "value"], rows)]
+    videos = sorted(
+        (wm / "videos").glob("openloop_*.gif"), key=lambda p: int(p.stem.split("_")[-1])
+    )
+    if videos:
+        lines += [
+            f"Open-loop prediction at step {videos[-1].stem.split('_')[-1]} "
+            "(top: true frames, bottom: model; 5 observed, then imagined):",
+            "",
+            f"![open loop]({_link(videos[-1], base)})",
+            "",
+        ]
+    lines += [
+        f"Config: [{_link(wm / 'config.json', base)}]({_link(wm / 'config.json', base)}), "
+        f"TensorBoard: `tensorboard --logdir {wm / 'tb'}`",
+        "",
+    ]
+    return lines
+
+
+def _grounding(wm: Path, base: Path) -> list[str]:
+    lines = ["## Grounding (mapping, distance, baselines' modules)", ""]
+    stages = sorted(p for p in (wm / "grounding").glob("*") if p.is_dir())
+    if not stages:
+        return [*lines, "Not trained yet.", ""]
+    for stage in stages:
+        diagnostic = _read_json(stage / "diagnostic.json") or {}
+        config = (_read_json(stage / "config.json") or {}).get("config", {})
+        lines += [f"### {stage.name}", ""]
+        lines += [f"Trained {_step(stage)} of {config.get('steps', '?')} steps.", ""]
+        scalars = [[k, v] for k, v in diagnostic.items() if isinstance(v, int | float)]
+        if scalars:
+            lines += _table(["held-out diagnostic", "value"], scalars)
+    return lines
+
+
+def _behaviour(run: Path, base: Path, pictures: Path) -> list[str]:
+    lines = ["## Behaviour (one policy per reward, prompt and seed)", ""]
+    runs = sorted(p for p in (run / "behavior").glob("*") if (p / "metrics.jsonl").is_file())
+    if not runs:
+        return [*lines, "No policy learned yet.", ""]
+    rows = []
+    for policy in runs:
+        meta = _read_json(policy / "config.json") or {}
+        metrics = (policy / "metrics.jsonl").read_text().splitlines()
+        last = json.loads(metrics[-1]) if metrics else {}
+        rows.append(
+            [
+                policy.name,
+                meta.get("reward", "?"),
+                repr(meta.get("prompt", "?")),
+                f"{_step(policy)}/{meta.get('config', {}).get('steps', '?')}",
+                *[last.get(k, float("nan")) for k in BEHAVIOR_KEYS],
+            ]
+        )
+    lines += _table(["policy", "reward", "prompt", "steps", *BEHAVIOR_KEYS], rows)
+    curves = plot_curves(
+        {p.name: p / "metrics.jsonl" for p in runs},
+        CURVE_KEYS,
+        pictures / "behavior_curves.png",
+        title="behaviour learning in imagination (pseudo-reward)",
+    )
+    return [*lines, f"![behaviour curves]({_link(curves, base)})", ""]
+
+
+def _agents(agents: list[Path], base: Path) -> list[str]:
+    lines = ["## Agents and evaluations (ground-truth task reward)", ""]
+    rows, videos = [], []
+    for agent in agents:
+        meta = _read_json(agent / "agent.json") or _read_json(agent / "td3.json") or {}
+        for path in sorted((agent / "eval").glob("*.json")):
+            result = json.loads(path.read_text())
+            rows.append(
+                [
+                    _link(agent, base),
+                    meta.get("reward", "td3"),
+                    result["env_id"],
+                    len(result["returns"]),
+                    result["mean_return"],
+                    result["mean_normalized"],
+                    "-" if result.get("success_rate") is None else result["success_rate"],
+                ]
+            )
+            if result.get("video"):
+                videos.append((agent.name, result["env_id"], Path(result["video"])))
+            if path.with_suffix(".png").is_file():
+                videos.append(
+                    (
+                        agent.name,
+                        f"{result['env_id']} (real vs pseudo return)",
+                        path.with_suffix(".png"),
+                    )
+                )
+    if not rows:
+        return [*lines, "No evaluated agent given.", ""]
+    lines += _table(
+        ["agent", "method", "task", "episodes", "return", "normalized", "success"], rows
+    )
+    for name, env_id, video in videos:
+        if video.is_file():
+            lines += [f"{name} on {env_id}:", "", f"![rollout]({_link(video, base)})", ""]
+    return lines
+
+
+def write_report(
+    run: str | Path, agents: list[str | Path] | None = None, out: str | Path | None = None
+) -> Path:
+    """Write the Markdown report of FOUNDER run ``run`` (default ``RUN/report.md``).
+
+    Args:
+        run: a FOUNDER run directory (holds ``founder.json`` and ``wm/``).
+        agents: saved agent directories whose evaluations to list.
+        out: the Markdown file.
+
+    Raises:
+        FileNotFoundError: ``run`` is not a FOUNDER run directory.
+    """
+    run = Path(run)
+    meta = _read_json(run / "founder.json")
+    if meta is None:
+        raise FileNotFoundError(f"{run} is not a FOUNDER run directory (no founder.json)")
+    out = Path(out) if out is not None else run / REPORT_FILE
+    base = out.parent
+    pictures = run / "report"
+    lines = [f"# FOUNDER run `{run}`", ""]
+    lines += _table(["field", "value"], [[k, v] for k, v in meta.items()])
+    lines += _world_model(run / "wm", base)
+    lines += _grounding(run / "wm", base)
+    lines += _behaviour(run, base, pictures)
+    lines += _agents([Path(a) for a in agents or []], base)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text("\n".join(lines))
+    return out
