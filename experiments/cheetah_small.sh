@@ -8,13 +8,13 @@
 # then run JOBS at a time with one thread each.
 #
 #   bash experiments/cheetah_small.sh            # defaults below
-#   STEPS="wm=1000 behavior=500" bash experiments/cheetah_small.sh
+#   STEPS="wm=2000 behavior=2000" SEEDS="0 1 2" bash experiments/cheetah_small.sh
 set -euo pipefail
 FG=${FG:-.venv/bin/founder-gym}
 DATA=${DATA:-runs/datasets/cpu-small-cheetah-v0}
 RUN=${RUN:-runs/founder/cheetah-small}
 AGENTS=${AGENTS:-runs/agents/cheetah-small}
-STEPS=${STEPS:-"wm=1000 behavior=1000"}
+STEPS=${STEPS:-"wm=1000 behavior=600"}
 SEEDS=${SEEDS:-"0 1"}
 REWARDS=${REWARDS:-"temporal_distance cosine"}
 TASKS=${TASKS:-"cheetah-stand cheetah-run"}
@@ -45,5 +45,6 @@ start=$(date +%s)
 one ${jobs[0]}
 printf '%s\n' "${jobs[@]:1}" |
   OMP_NUM_THREADS=1 xargs -P "$JOBS" -L 1 bash -c 'one "$@"' _
-"$FG" compare "$AGENTS"/*/ --tasks $TASKS --out "$AGENTS/results"
+"$FG" compare "$AGENTS"/*/ --tasks $TASKS --out "${RESULTS:-runs/results/cheetah-small}"
+"$FG" report "$RUN" --agents "$AGENTS"/*/
 echo "wall time: $(( $(date +%s) - start )) s"

@@ -39,3 +39,32 @@ def test_prompt_video_of_a_saved_expert(tmp_path, capsys):
         == 2
     )
     assert "no saved expert" in capsys.readouterr().out
+
+
+def test_cross_embodiment_prompt_set_names_what_it_could_not_render(tmp_path, capsys):
+    import json
+
+    from founder_gym.eval.prompt_sets import prompt_specs
+
+    _save_expert(tmp_path / "cpu-small-cheetah-v0", "cheetah-run")
+    out = tmp_path / "prompts"
+    args = ["prompt-set", "cross-embodiment", "--datasets", str(tmp_path), "--out", str(out)]
+    assert main(args) == 0
+    manifest = json.loads((out / "cross-embodiment" / "manifest.json").read_text())
+    assert [v["name"] for v in manifest["videos"]] == ["cheetah-run"]
+    assert manifest["videos"][0]["target_tasks"] == ["walker-run", "stickman-run"]
+    assert {v["name"] for v in manifest["missing"]} == {
+        "walker-run",
+        "stickman-run",
+        "cheetah-flip",
+        "walker-flip",
+        "stickman-flip",
+    }
+    video = np.load(out / "cross-embodiment" / "cheetah-run.npy")
+    assert video.shape == (8, 64, 64, 3) and video.dtype == np.uint8
+    env = gym.make("founder/walker-run-v0")  # the cheetah's run prompts the walker
+    obs, _ = env.reset(seed=0, options={"prompt_video": video})
+    assert np.array_equal(obs["prompt_video"], video) and obs["prompt"] == ""
+    views = prompt_specs("cross-view")
+    assert {s.camera for s in views if s.source_task == "kitchen-light"} == {"right", "top"}
+    assert "skipped walker-run" in capsys.readouterr().out

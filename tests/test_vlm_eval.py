@@ -1,5 +1,6 @@
 """VLM evaluation: retrieval and zero-shot classification run on a trained tiny mini VLM."""
 
+import numpy as np
 import pytest
 
 from founder_gym.data.collect import collect
@@ -7,7 +8,7 @@ from founder_gym.data.dataset import OfflineDataset
 from founder_gym.data.policies import PolicyConfig
 from founder_gym.data.recipes import Part
 from founder_gym.tasks import TASKS
-from founder_gym.vlm.evaluate import PARAPHRASES, retrieval, zero_shot
+from founder_gym.vlm.evaluate import PARAPHRASES, expert_windows, retrieval, zero_shot
 from founder_gym.vlm.mini import MiniConfig, MiniVLM
 from founder_gym.vlm.train_mini import MiniTrainConfig, train_mini
 
@@ -45,6 +46,19 @@ def test_eval_on_a_tiny_model(tmp_path):
     vlm = MiniVLM(path)
     result = retrieval(vlm, data, clips=64)
     assert result.queries > 1 and 0.0 <= result.recall_at_1 <= result.recall_at_5 <= 1.0
+    # The clips classified are where the task's recorded reward is highest.
+    windows = expert_windows(data, 8, 6, np.random.default_rng(0))
+    for task, chosen in windows.items():
+        assert len(chosen) == 6 and len(set(chosen)) == 6
+
+        def clip_reward(e, t, task=task):
+            return float(data.privileged(e)[f"reward/{task}"][t : t + 8].mean())
+
+        for e in {e for e, _ in chosen}:  # each episode's chosen clips are its best ones
+            starts = range(0, len(data.privileged(e)[f"reward/{task}"]) - 7, 8)
+            picked = [clip_reward(e, t) for t in starts if (e, t) in chosen]
+            others = [clip_reward(e, t) for t in starts if (e, t) not in chosen]
+            assert min(picked) >= max(others, default=-np.inf), (task, e)
     shot = zero_shot(vlm, data, per_task=8)
     assert shot.clips == 16 and set(shot.per_task) == {"reach-top-left", "reach-bottom-right"}
     assert 0.0 <= shot.accuracy_paper <= 1.0

@@ -87,6 +87,13 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     _vlm_args(p)
     p.set_defaults(func=_reward_eval)
 
+    p = sub.add_parser("prompt-set", help="cross-embodiment or cross-view prompt videos")
+    p.add_argument("kind", choices=("cross-embodiment", "cross-view"))
+    p.add_argument("--datasets", default="runs/datasets", help="folder of the datasets")
+    p.add_argument("--pattern", default="cpu-small-{domain}-v0", help="dataset folder names")
+    p.add_argument("--out", default="runs/prompts", help="writes OUT/KIND/*.npy, manifest")
+    p.set_defaults(func=_prompt_set)
+
     p = sub.add_parser("report", help="one Markdown page of a FOUNDER run and its agents")
     p.add_argument("run", help="FOUNDER run directory (holds founder.json)")
     p.add_argument("--agents", nargs="*", default=[], help="saved agents to list")
@@ -214,6 +221,18 @@ def _evaluate(args: argparse.Namespace, console: Console) -> int:
             f"wrote {picture}"
         )
     console.print(f"wrote {write_evaluation(args.agent, result, args.seed)}")
+    return 0
+
+
+def _prompt_set(args: argparse.Namespace, console: Console) -> int:
+    from founder_gym.eval.prompt_sets import make_prompt_set
+
+    manifest = make_prompt_set(args.kind, args.datasets, args.out, args.pattern)
+    for video in manifest["videos"]:
+        console.print(f"{video['file']}: prompt for {', '.join(video['target_tasks'])}")
+    for video in manifest["missing"]:
+        console.print(f"[yellow]skipped {video['name']}: {video['why']}[/yellow]")
+    console.print(f"wrote {len(manifest['videos'])} videos to {Path(args.out) / args.kind}")
     return 0
 
 

@@ -24,6 +24,8 @@ NOSE_UP = -1.0  # cheetah body pitch (rooty) when standing on its back legs
 NOSE_DOWN = 1.0
 KITCHEN_MOVED = 0.02
 
+GENERIC_BODY_FRACTION = 0.3
+GENERIC_BODIES = ("a robot", "the agent", "a body", "the character")
 BODIES: dict[str, tuple[str, ...]] = {
     "cheetah": ("a cheetah-like robot", "a two-legged cheetah robot", "the cheetah robot"),
     "walker": ("a two-legged walker", "a bipedal walker robot", "the walker"),
@@ -73,6 +75,10 @@ def _posture_phrase(
 
 
 def _locomotion(body: str, posture: str, v: float, w: float, rng: np.random.Generator) -> str:
+    # Some captions leave the body out, so that motion words carry meaning of their own
+    # (a prompt may name another embodiment than the one in the clip).
+    if rng.random() < GENERIC_BODY_FRACTION:
+        body = _pick(rng, GENERIC_BODIES)
     parts = [body, posture, _speed_phrase(v, rng)]
     spin = _spin_phrase(w, rng)
     if spin:

@@ -2,9 +2,10 @@
 
 - Retrieval: held-out clips with their captions; for each distinct caption, are clips with
   that caption among the top 1 / top 5 clips by similarity (recall@1, recall@5)?
-- Zero-shot task classification: clips from the late part of each expert run of a domain
-  (the expert is best there) are ranked against the domain's task prompts, the paper's
-  and our paraphrases; accuracy = the clip's own task ranks first.
+- Zero-shot task classification: the clips of each task's expert runs where the task's
+  ground-truth reward is highest (the expert runs are training runs: early clips do not
+  show the task) are ranked against the domain's task prompts, the paper's and our
+  paraphrases; accuracy = the clip's own task ranks first.
 """
 
 from __future__ import annotations
@@ -20,7 +21,8 @@ from founder_gym.tasks import tasks_of_domain
 from founder_gym.vlm.base import VideoLanguageModel
 from founder_gym.vlm.train_mini import CaptionedClips
 
-LATE_FRACTION = 0.3  # the last 30% of an expert run's episodes
+LATE_FRACTION = 0.3  # the last 30% of an expert run's episodes (when no reward is recorded)
+MAX_CLIPS_PER_EPISODE = 4
 
 PARAPHRASES: dict[str, str] = {
     "cheetah-stand": "the robot balances upright on its back leg",
@@ -96,9 +98,19 @@ def retrieval(
     )
 
 
-def _expert_clips(
+def expert_windows(
     dataset: OfflineDataset, frames: int, per_task: int, rng: np.random.Generator
-) -> dict[str, np.ndarray]:
+) -> dict[str, list[tuple[int, int]]]:
+    """``per_task`` clips ``(episode, start)`` of each task from its expert runs, where the
+    task is done best.
+
+    The expert runs of a reward-free dataset are training runs, so many of their clips do
+    not show the task yet: clips are ranked by the task's ground-truth reward (recorded in
+    the privileged infos, never seen by FOUNDER) averaged over the clip, and the best
+    non-overlapping ones are kept (at most ``MAX_CLIPS_PER_EPISODE`` per episode, so one
+    lucky episode does not fill the set). Without recorded rewards the clips come from the
+    late part of the runs, where the expert is best.
+    """
     by_task: dict[str, list[int]] = {}
     for i in range(len(dataset)):
         source = dataset.source(i)
@@ -106,14 +118,45 @@ def _expert_clips(
             by_task.setdefault(source["task"], []).append(i)
     out = {}
     for task, episodes in by_task.items():
-        late = episodes[int(len(episodes) * (1 - LATE_FRACTION)) :] or episodes
-        clips = []
-        for _ in range(per_task):
-            e = late[int(rng.integers(len(late)))]
-            start = int(rng.integers(0, dataset.lengths[e] + 2 - frames))
-            clips.append(np.asarray(dataset.images(e)[start : start + frames]))
-        out[task] = np.stack(clips)
+        key = f"reward/{task}"
+        scored: list[tuple[float, int, int]] = []
+        for e in episodes:
+            infos = dataset.privileged(e)
+            if key not in infos:
+                break
+            reward = np.asarray(infos[key], np.float64)
+            if len(reward) < frames:
+                continue
+            window = np.convolve(reward, np.ones(frames) / frames, mode="valid")
+            starts = np.arange(0, len(window), frames)  # non-overlapping clips
+            scored += [(float(window[t]), e, int(t)) for t in starts]
+        if scored and len(scored) >= per_task:
+            scored.sort(key=lambda x: -x[0])
+            chosen, per_episode = [], {}
+            for _, e, t in scored:
+                if per_episode.get(e, 0) < MAX_CLIPS_PER_EPISODE:
+                    chosen.append((e, t))
+                    per_episode[e] = per_episode.get(e, 0) + 1
+                if len(chosen) == per_task:
+                    break
+        else:
+            late = episodes[int(len(episodes) * (1 - LATE_FRACTION)) :] or episodes
+            chosen = []
+            for _ in range(per_task):
+                e = late[int(rng.integers(len(late)))]
+                chosen.append((e, int(rng.integers(0, dataset.lengths[e] + 2 - frames))))
+        out[task] = chosen
     return out
+
+
+def _expert_clips(
+    dataset: OfflineDataset, frames: int, per_task: int, rng: np.random.Generator
+) -> dict[str, np.ndarray]:
+    """uint8 ``(per_task, F, S, S, 3)`` clips of :func:`expert_windows` per task."""
+    return {
+        task: np.stack([np.asarray(dataset.images(e)[t : t + frames]) for e, t in windows])
+        for task, windows in expert_windows(dataset, frames, per_task, rng).items()
+    }
 
 
 def zero_shot(

@@ -42,6 +42,7 @@ class MiniConfig:
         channels: CNN channels per stage (each stage halves the resolution).
         temporal_heads: attention heads of the temporal transformer.
         init_temperature: initial softmax temperature of the contrastive loss.
+        text_hidden: hidden units of the text projection (0: linear).
     """
 
     dim: int = 256
@@ -50,6 +51,7 @@ class MiniConfig:
     channels: tuple[int, ...] = (16, 32, 64, 128)
     temporal_heads: int = 4
     init_temperature: float = 0.07
+    text_hidden: int = 0
 
 
 def load_minilm(device: torch.device | str = "cpu"):
@@ -115,8 +117,16 @@ class MiniVLMModel(nn.Module):
         super().__init__()
         self.config = config
         self.video = VideoTower(config)
-        self.text_proj = nn.Sequential(
-            nn.Linear(MINILM_DIM, config.dim), nn.SiLU(), nn.Linear(config.dim, config.dim)
+        # A linear map keeps MiniLM's geometry (paraphrases stay near each other); an MLP
+        # (text_hidden > 0) fits the caption templates more closely but generalises worse.
+        self.text_proj = (
+            nn.Sequential(
+                nn.Linear(MINILM_DIM, config.text_hidden),
+                nn.SiLU(),
+                nn.Linear(config.text_hidden, config.dim),
+            )
+            if config.text_hidden
+            else nn.Linear(MINILM_DIM, config.dim)
         )
         self.log_inv_temperature = nn.Parameter(
             torch.tensor(float(-torch.log(torch.tensor(config.init_temperature))))

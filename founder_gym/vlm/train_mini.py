@@ -59,6 +59,7 @@ class MiniTrainConfig:
         weight_decay: AdamW weight decay.
         seed: seed of clip sampling, captions and initialisation.
         holdout_every: every n-th episode of each dataset is held out for evaluation.
+        domains_per_batch: datasets each batch is drawn from (None: all).
         checkpoint_every: steps between resumable checkpoints.
         log_every: steps between TensorBoard scalars.
     """
@@ -69,6 +70,7 @@ class MiniTrainConfig:
     weight_decay: float = 1e-4
     seed: int = 0
     holdout_every: int = 10
+    domains_per_batch: int | None = 2
     checkpoint_every: int = 250
     log_every: int = 10
 
@@ -78,6 +80,11 @@ class MiniTrainConfig:
                 raise ValueError(
                     f"MiniTrainConfig.{name} must be positive, got {getattr(self, name)}"
                 )
+        if self.domains_per_batch is not None and self.domains_per_batch < 1:
+            raise ValueError(
+                f"MiniTrainConfig.domains_per_batch must be >= 1 or None, "
+                f"got {self.domains_per_batch}"
+            )
 
 
 class CaptionedClips:
@@ -120,10 +127,16 @@ class CaptionedClips:
             self._states[key] = self.datasets[d].privileged(episode)["state"]
         return self._states[key]
 
-    def sample(self, count: int) -> tuple[torch.Tensor, list[str]]:
-        """``count`` clips uint8 ``(count, F, S, S, 3)`` and their captions."""
+    def sample(self, count: int, domains: int | None = None) -> tuple[torch.Tensor, list[str]]:
+        """``count`` clips uint8 ``(count, F, S, S, 3)`` and their captions.
+
+        ``domains``: draw the batch from that many randomly chosen datasets only (harder
+        negatives: clips of one domain must be told apart by posture and motion)."""
         clips, captions = [], []
         usable = [i for i, p in enumerate(self.pools) if len(p)]
+        if domains is not None and domains < len(usable):
+            picked = self.rng.choice(len(usable), size=domains, replace=False)
+            usable = [usable[int(i)] for i in sorted(picked)]
         for _ in range(count):
             d = usable[int(self.rng.integers(len(usable)))]
             data = self.datasets[d]
@@ -220,7 +233,7 @@ def train_mini(
     for step in bar:
         for group in optimizer.param_groups:
             group["lr"] = _cosine_lr(config, step)
-        frames, captions = clips.sample(config.batch_size)
+        frames, captions = clips.sample(config.batch_size, config.domains_per_batch)
         sentences = sentences_of(captions)
         # fp32: bf16 autocast makes these small convolutions 6-20x slower on CPU (measured).
         video = model.embed_video(frames)
