@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from founder_gym.tasks import TASKS
-from founder_gym.vlm.captions import caption_clip
+from founder_gym.vlm.captions import caption_clip, caption_meaning
 
 
 def _cheetah(pitch=0.0, speed=0.0, spin=0.0):
@@ -62,3 +62,14 @@ def test_variety_and_no_evaluation_prompts():
     assert not texts & prompts
     with pytest.raises(ValueError, match="no captioner"):
         caption_clip("dog", np.zeros((8, 3)), rng)
+
+
+def test_meaning_ignores_paraphrases_but_not_attributes():
+    fast, still = _cheetah(speed=8.0), _cheetah(speed=0.0)
+    texts = {caption_clip("cheetah", fast, np.random.default_rng(s)) for s in range(20)}
+    assert len(texts) > 3  # paraphrases differ ...
+    assert caption_meaning("cheetah", fast) == caption_meaning(
+        "cheetah", fast.copy()
+    )  # ... meaning not
+    assert caption_meaning("cheetah", fast) != caption_meaning("cheetah", still)
+    assert caption_meaning("cheetah", fast).startswith("cheetah: ")

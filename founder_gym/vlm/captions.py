@@ -337,3 +337,15 @@ def caption_clip(domain: str, states: np.ndarray, rng: np.random.Generator) -> s
     if states.ndim != 2 or len(states) < 2:
         raise ValueError(f"states must be (F >= 2, D), got shape {states.shape}")
     return CAPTIONERS[domain](states, rng)
+
+
+MEANING_SEED = 0
+
+
+def caption_meaning(domain: str, states: np.ndarray) -> str:
+    """The clip's caption drawn with a fixed generator: clips whose attributes (body,
+    posture, speed, rotation; object and state; player action; point position) are the same
+    get the same string (prefixed by the domain: the body is part of the meaning even when
+    the caption leaves it out), whatever paraphrases :func:`caption_clip` picks. The
+    contrastive loss counts clips of one meaning as positives of each other."""
+    return f"{domain}: {caption_clip(domain, states, np.random.default_rng(MEANING_SEED))}"

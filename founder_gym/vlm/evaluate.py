@@ -1,7 +1,7 @@
 """``founder-gym vlm eval``: how well a VLM grounds language in the project's domains.
 
-- Retrieval: held-out clips with their captions; for each distinct caption, are clips with
-  that caption among the top 1 / top 5 clips by similarity (recall@1, recall@5)?
+- Retrieval: held-out clips with their captions; for each distinct caption meaning, are
+  clips of that meaning among the top 1 / top 5 clips by similarity (recall@1, recall@5)?
 - Zero-shot task classification: the clips of each task's expert runs where the task's
   ground-truth reward is highest (the expert runs are training runs: early clips do not
   show the task) are ranked against the domain's task prompts, the paper's and our
@@ -82,14 +82,19 @@ class ZeroShotResult:
 def retrieval(
     vlm: VideoLanguageModel, dataset: OfflineDataset, clips: int = 256, seed: int = 0
 ) -> RetrievalResult:
-    """Recall@1/@5 of caption -> clip retrieval on held-out episodes."""
-    frames, captions = CaptionedClips([dataset], vlm.frames_per_clip, "holdout", 10, seed).sample(
-        clips
-    )
+    """Recall@1/@5 of caption -> clip retrieval on held-out episodes.
+
+    One query per distinct meaning among the clips (its first sampled caption, so the
+    wording is one of the paraphrases); a retrieved clip is a hit when its caption means
+    the same (:func:`~founder_gym.vlm.captions.caption_meaning`)."""
+    sampler = CaptionedClips([dataset], vlm.frames_per_clip, "holdout", 10, seed)
+    frames, captions = sampler.sample(clips)
+    meanings = sampler.meanings
     video = vlm.embed_video(frames.numpy())
-    unique = list(dict.fromkeys(captions))
-    text = vlm.embed_text(unique)
-    labels = np.array([unique.index(c) for c in captions])
+    unique = list(dict.fromkeys(meanings))
+    queries = [captions[meanings.index(m)] for m in unique]
+    text = vlm.embed_text(queries)
+    labels = np.array([unique.index(m) for m in meanings])
     order = torch.argsort(text @ video.T, dim=1, descending=True).numpy()
     hits1 = [labels[order[q, 0]] == q for q in range(len(unique))]
     hits5 = [np.any(labels[order[q, :5]] == q) for q in range(len(unique))]

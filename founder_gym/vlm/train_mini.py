@@ -3,7 +3,8 @@
 Clips are 8 consecutive steps of any dataset (any domain, any camera); their captions come
 from the privileged state (:mod:`founder_gym.vlm.captions`), so they are never read by
 FOUNDER's own training. Loss: symmetric InfoNCE with a learned temperature, where clips
-whose captions are the same string count as positives of each other (no false negatives).
+whose captions mean the same (same attributes, whatever the paraphrase) count as positives
+of each other, so paraphrases are never negatives.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from tqdm import trange
 
 from founder_gym.data.dataset import OfflineDataset
 from founder_gym.training_state import load_training_state, write_checkpoint
-from founder_gym.vlm.captions import caption_clip
+from founder_gym.vlm.captions import caption_clip, caption_meaning
 from founder_gym.vlm.mini import MiniConfig, MiniVLMModel, load_minilm, minilm_sentences, save_mini
 
 MAX_LOGIT_SCALE = 100.0
@@ -131,8 +132,10 @@ class CaptionedClips:
         """``count`` clips uint8 ``(count, F, S, S, 3)`` and their captions.
 
         ``domains``: draw the batch from that many randomly chosen datasets only (harder
-        negatives: clips of one domain must be told apart by posture and motion)."""
-        clips, captions = [], []
+        negatives: clips of one domain must be told apart by posture and motion). The
+        captions' meanings (:func:`~founder_gym.vlm.captions.caption_meaning`) are left in
+        ``self.meanings``."""
+        clips, captions, meanings = [], [], []
         usable = [i for i, p in enumerate(self.pools) if len(p)]
         if domains is not None and domains < len(usable):
             picked = self.rng.choice(len(usable), size=domains, replace=False)
@@ -145,16 +148,19 @@ class CaptionedClips:
             clips.append(np.asarray(data.images(episode)[start : start + self.frames]))
             states = self._episode_states(d, episode)[start : start + self.frames]
             captions.append(caption_clip(data.domain, states, self.rng))
+            meanings.append(caption_meaning(data.domain, states))
+        self.meanings = meanings
         return torch.from_numpy(np.stack(clips)), captions
 
 
 def contrastive_loss(
-    video: torch.Tensor, text: torch.Tensor, captions: list[str], scale: torch.Tensor
+    video: torch.Tensor, text: torch.Tensor, labels: list[str], scale: torch.Tensor
 ) -> torch.Tensor:
-    """Symmetric multi-positive InfoNCE over a batch (same caption = positive)."""
+    """Symmetric multi-positive InfoNCE over a batch: pairs with the same label (the
+    captions' meaning, or the caption itself) are positives of each other."""
     logits = scale * video @ text.T
-    ids = {c: i for i, c in enumerate(dict.fromkeys(captions))}
-    labels = torch.tensor([ids[c] for c in captions])
+    ids = {c: i for i, c in enumerate(dict.fromkeys(labels))}
+    labels = torch.tensor([ids[c] for c in labels])
     positive = (labels[:, None] == labels[None, :]).float()
     targets = positive / positive.sum(1, keepdim=True)
     return 0.5 * (
@@ -239,7 +245,7 @@ def train_mini(
         video = model.embed_video(frames)
         text = model.embed_sentence(sentences)
         scale = model.log_inv_temperature.exp().clamp(max=MAX_LOGIT_SCALE)
-        loss = contrastive_loss(video, text, captions, scale)
+        loss = contrastive_loss(video, text, clips.meanings, scale)
         if not torch.isfinite(loss):
             raise FloatingPointError(
                 f"mini VLM loss is {float(loss)} at step {step}; the last checkpoint is kept"
