@@ -14,7 +14,7 @@ FG=${FG:-.venv/bin/founder-gym}
 DATA=${DATA:-runs/datasets/cpu-small-cheetah-v0}
 RUN=${RUN:-runs/founder/cheetah-small}
 AGENTS=${AGENTS:-runs/agents/cheetah-small}
-STEPS=${STEPS:-"wm=1000 behavior=600"}
+STEPS=${STEPS:-"wm=1000 mapping=1500 behavior=600"}
 SEEDS=${SEEDS:-"0 1"}
 REWARDS=${REWARDS:-"temporal_distance cosine"}
 TASKS=${TASKS:-"cheetah-stand cheetah-run"}

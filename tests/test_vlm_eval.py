@@ -68,3 +68,30 @@ def test_eval_on_a_tiny_model(tmp_path):
         main(["vlm", "eval", str(root), "--model", str(path), "--clips", "32", "--per-task", "4"])
         == 0
     )
+
+
+def test_aligner_raises_text_to_clip_cosine_on_the_shipped_mini(tmp_path):
+    import torch
+    import torch.nn.functional as F
+
+    from founder_gym.vlm import load_vlm
+    from founder_gym.vlm.aligner import AlignerConfig, train_aligner
+    from founder_gym.vlm.embed import embed_dataset, load_embeddings
+    from founder_gym.vlm.mini import SHIPPED_WEIGHTS
+    from founder_gym.vlm.train_mini import CaptionedClips
+
+    if not SHIPPED_WEIGHTS.exists():
+        pytest.fail(f"the shipped mini weights are missing: {SHIPPED_WEIGHTS}")
+    root = tmp_path / "reach-v0"
+    collect("reach", [Part("random", "reach-center", 2000)], root, progress=False)
+    vlm = load_vlm("mini")
+    embed_dataset(root, vlm, progress=False)
+    video = torch.cat(load_embeddings(root, vlm.identity))
+    aligner = train_aligner(video, AlignerConfig(steps=300), progress=False)
+    clips, captions = CaptionedClips([OfflineDataset(root)], 8, "holdout", 10, seed=1).sample(64)
+    clip_embeddings = vlm.embed_video(clips.numpy())
+    text = vlm.embed_text(captions)
+    before = F.cosine_similarity(text, clip_embeddings).mean()
+    with torch.no_grad():
+        after = F.cosine_similarity(aligner(text), clip_embeddings).mean()
+    assert after > before + 0.05, (float(before), float(after))
