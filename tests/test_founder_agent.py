@@ -119,6 +119,13 @@ def test_stages_are_reused_and_bad_inputs_raise(trained):
     wm_state = (root / "run" / "wm" / "checkpoint" / "state.json").read_text()
     agent.pretrain(data)  # every stage is done: nothing retrains
     assert (root / "run" / "wm" / "checkpoint" / "state.json").read_text() == wm_state
+    # Another behaviour seed shares the pretraining; another preset may not.
+    Founder(
+        "reach", vlm=agent.vlm, preset="tiny", run_dir=agent.run, seed=1, config=agent._config
+    ).pretrain(data)
+    assert (root / "run" / "wm" / "checkpoint" / "state.json").read_text() == wm_state
+    with pytest.raises(ValueError, match="preset='tiny', this agent has 'small'"):
+        Founder("reach", vlm=agent.vlm, preset="small", run_dir=agent.run).pretrain(data)
     with pytest.raises(TypeError, match="got int"):
         agent.goal_embedding(3)
     with pytest.raises(ValueError, match="empty"):

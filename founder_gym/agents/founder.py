@@ -324,22 +324,24 @@ class Founder:
 
     # -- persistence ----------------------------------------------------------------------
     def _write_meta(self, data: OfflineDataset) -> None:
+        """``RUN/founder.json``: what the shared pretraining is (written by the first agent;
+        later agents of any reward and seed must match its domain, preset and VLM)."""
         meta = {
             "domain": self.domain,
             "preset": self.preset,
-            "reward": self.reward,
-            "seed": self.seed,
             "vlm": self.vlm.identity,
             "dataset": str(data.root.resolve()),
+            "pretraining_seed": self.seed,
         }
         path = self.run / "founder.json"
         if path.exists():
             old = json.loads(path.read_text())
-            for key in ("domain", "preset", "vlm", "seed"):
+            for key in ("domain", "preset", "vlm"):
                 if old.get(key) != meta[key]:
                     raise ValueError(
                         f"{path}: the run was made with {key}={old.get(key)!r}, this agent has {meta[key]!r}; use another run_dir"
                     )
+            return
         path.write_text(json.dumps(meta, indent=2))
 
     def save(self, path: str | Path) -> Path:
