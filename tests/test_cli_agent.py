@@ -37,3 +37,17 @@ def test_stage_steps_replace_the_preset_budgets():
     config = agent.config(64)
     assert (config.wm_train.steps, config.behavior.steps, config.aligner_steps) == (7, 9, 5)
     assert config.mapping.steps == Founder("reach", preset="tiny").config(64).mapping.steps
+
+
+def test_random_baseline_folder_is_evaluated_and_compared(tmp_path, capsys):
+    agent = tmp_path / "random"
+    assert main(["baseline", "random", "--seed", "3", "--out", str(agent)]) == 0
+    args = ["evaluate", str(agent), "--task", "reach-top-left", "--episodes", "2"]
+    assert main(args) == 0
+    first = (agent / "eval" / "reach-top-left-v0-seed0.json").read_text()
+    assert main(args) == 0  # seeded: the same episodes again
+    assert (agent / "eval" / "reach-top-left-v0-seed0.json").read_text() == first
+    assert main(["compare", str(agent), "--out", str(tmp_path / "results")]) == 0
+    assert "random" in (tmp_path / "results" / "comparison.md").read_text()
+    assert main([*args, "--pseudo"]) == 2
+    assert "needs a FOUNDER agent" in capsys.readouterr().out

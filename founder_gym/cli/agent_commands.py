@@ -55,6 +55,10 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--out", required=True, help="where the model is saved (td3.zip, td3.json)")
     _vlm_arguments(q)
     q.set_defaults(func=_baseline_td3)
+    q = bsub.add_parser("random", help="the uniform random policy, as an agent folder")
+    q.add_argument("--seed", type=int, default=0)
+    q.add_argument("--out", required=True, help="agent folder (random.json)")
+    q.set_defaults(func=_baseline_random)
 
     p = sub.add_parser("evaluate", help="evaluate a saved agent on a task (ground-truth reward)")
     p.add_argument("agent", help="directory written by `founder-gym learn --out`")
@@ -158,6 +162,14 @@ def _baseline_td3(args: argparse.Namespace, console: Console) -> int:
     return 0
 
 
+def _baseline_random(args: argparse.Namespace, console: Console) -> int:
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "random.json").write_text(json.dumps({"seed": args.seed}))
+    console.print(f"wrote {out / 'random.json'}")
+    return 0
+
+
 def _learn(args: argparse.Namespace, console: Console) -> int:
     from founder_gym.agents import Founder
     from founder_gym.agents.stages import founder_config, with_stage_steps
@@ -188,6 +200,14 @@ def _evaluate(args: argparse.Namespace, console: Console) -> int:
         from founder_gym.baselines.td3 import OfflineTD3
 
         agent = OfflineTD3.load(args.agent, env=args.task)
+    elif (Path(args.agent) / "random.json").is_file():
+        import gymnasium as gym
+
+        from founder_gym.eval.evaluate import RandomPolicy
+        from founder_gym.tasks import get_task
+
+        seed = json.loads((Path(args.agent) / "random.json").read_text())["seed"]
+        agent = RandomPolicy(gym.make(get_task(args.task).env_id).action_space, seed)
     else:
         agent = Founder.load(args.agent, env=args.task)
     trace_fn = None
@@ -195,7 +215,7 @@ def _evaluate(args: argparse.Namespace, console: Console) -> int:
         from founder_gym.eval.pseudo_reward import pseudo_reward_fn
 
         if not isinstance(agent, Founder):
-            raise ValueError(f"{args.agent}: --pseudo needs a FOUNDER agent, not offline TD3")
+            raise ValueError(f"{args.agent}: --pseudo needs a FOUNDER agent")
         trace_fn = pseudo_reward_fn(agent)
     result = evaluate(
         agent,
