@@ -33,7 +33,9 @@ def plot_curves(
 ) -> Path:
     """One panel per metric key, one line per run (label -> ``metrics.jsonl``)."""
     plt = _pyplot()
-    fig, axes = plt.subplots(1, len(keys), figsize=(4.5 * len(keys), 3.2), squeeze=False)
+    legend_rows = (len(runs) + 1) // 2
+    height = 3.2 + 0.3 * legend_rows
+    fig, axes = plt.subplots(1, len(keys), figsize=(4.5 * len(keys), height), squeeze=False)
     for label, path in runs.items():
         rows = read_metrics(path)
         for ax, key in zip(axes[0], keys, strict=True):
@@ -44,10 +46,12 @@ def plot_curves(
         ax.set_xlabel("gradient step")
         ax.set_ylabel(key)
         ax.grid(alpha=0.3)
-    axes[0][0].legend(fontsize=8)
+    # The legend goes below the panels, where it hides no curve.
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=2, fontsize=7, frameon=False)
     if title:
         fig.suptitle(title)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.3 * legend_rows / height, 1, 1))
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=120)

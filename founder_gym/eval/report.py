@@ -13,6 +13,7 @@ import os
 from pathlib import Path
 from typing import Any
 
+from founder_gym.eval.compare import method_of
 from founder_gym.eval.plots import plot_curves
 
 REPORT_FILE = "report.md"
@@ -74,7 +75,7 @@ def _world_model(wm: Path, base: Path) -> list[str]:
     )
     if videos:
         lines += [
-            f"Open-loop prediction at step {videos[-1].stem.split('_')[-1]} "
+            f"Open-loop prediction at step {int(videos[-1].stem.split('_')[-1])} "
             "(top: true frames, bottom: model; 5 observed, then imagined):",
             "",
             f"![open loop]({_link(videos[-1], base)})",
@@ -119,7 +120,7 @@ def _behaviour(run: Path, base: Path, pictures: Path) -> list[str]:
                 policy.name,
                 meta.get("reward", "?"),
                 repr(meta.get("prompt", "?")),
-                f"{_step(policy)}/{meta.get('config', {}).get('steps', '?')}",
+                f"{_step(policy) or 0}/{meta.get('config', {}).get('steps', '?')}",
                 *[last.get(k, float("nan")) for k in BEHAVIOR_KEYS],
             ]
         )
@@ -137,13 +138,13 @@ def _agents(agents: list[Path], base: Path) -> list[str]:
     lines = ["## Agents and evaluations (ground-truth task reward)", ""]
     rows, videos = [], []
     for agent in agents:
-        meta = _read_json(agent / "agent.json") or _read_json(agent / "td3.json") or {}
+        method = method_of(agent)
         for path in sorted((agent / "eval").glob("*.json")):
             result = json.loads(path.read_text())
             rows.append(
                 [
                     _link(agent, base),
-                    meta.get("reward", "td3"),
+                    method,
                     result["env_id"],
                     len(result["returns"]),
                     result["mean_return"],
