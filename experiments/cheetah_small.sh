@@ -43,8 +43,17 @@ done; done; done
 start=$(date +%s)
 # shellcheck disable=SC2086
 one ${jobs[0]}
+status=0
 printf '%s\n' "${jobs[@]:1}" |
-  OMP_NUM_THREADS=1 xargs -P "$JOBS" -L 1 bash -c 'one "$@"' _
+  OMP_NUM_THREADS=1 xargs -P "$JOBS" -L 1 bash -c 'one "$@"' _ || status=$?
+# The random policy's row, from the same evaluation protocol.
+"$FG" baseline random --out "$AGENTS/random" --seed 0
+for task in $TASKS; do
+  [ -f "$AGENTS/random/eval/$task-v0-seed0.json" ] ||
+    "$FG" evaluate "$AGENTS/random" --task "$task" --episodes "$EPISODES" --seed 0
+done
 "$FG" compare "$AGENTS"/*/ --tasks $TASKS --out "${RESULTS:-runs/results/cheetah-small}"
 "$FG" report "$RUN" --agents "$AGENTS"/*/
 echo "wall time: $(( $(date +%s) - start )) s"
+[ "$status" -eq 0 ] || echo "some agents failed (xargs status $status): rerun to finish them" >&2
+exit "$status"
