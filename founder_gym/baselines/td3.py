@@ -214,6 +214,9 @@ class OfflineTD3:
             tau=c.tau,
             policy_delay=c.policy_delay,
             learning_starts=0,
+            # The dataset-backed buffer replaces SB3's; a 1M-slot default of 64x64 frame
+            # stacks would ask numpy for 34 GiB before it is replaced.
+            buffer_size=1,
             seed=c.seed,
             policy_kwargs={
                 "features_extractor_class": DrQEncoder,
