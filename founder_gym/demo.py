@@ -62,7 +62,7 @@ class DemoConfig:
     preset: str = "small"
     stage_steps: dict[str, int] = field(default_factory=lambda: dict(DEMO_STAGE_STEPS))
     td3_preset: str = "small"
-    td3_steps: int = 1000
+    td3_steps: int = 300  # about 1.9 s per step on 2 cores (batch 256, DrQ encoder)
     episodes: int = 3
     seed: int = 0
     image_size: int = 64
