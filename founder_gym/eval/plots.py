@@ -16,6 +16,15 @@ def _pyplot() -> Any:
     return plt
 
 
+def save_figure(fig: Any, out: str | Path) -> Path:
+    """Write ``fig`` as a PNG at ``out`` (folders created) and close it."""
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=120)
+    _pyplot().close(fig)
+    return out
+
+
 def read_metrics(path: str | Path) -> list[dict[str, float]]:
     """The JSON lines of a ``metrics.jsonl``.
 
@@ -52,11 +61,7 @@ def plot_curves(
     if title:
         fig.suptitle(title)
     fig.tight_layout(rect=(0, 0.3 * legend_rows / height, 1, 1))
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
-    return out
+    return save_figure(fig, out)
 
 
 def plot_comparison(result: dict[str, Any], out: str | Path) -> Path:
@@ -78,8 +83,4 @@ def plot_comparison(result: dict[str, Any], out: str | Path) -> Path:
     ax.legend(fontsize=8)
     ax.grid(axis="y", alpha=0.3)
     fig.tight_layout()
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
-    return out
+    return save_figure(fig, out)

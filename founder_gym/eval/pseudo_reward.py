@@ -61,7 +61,7 @@ def plot_real_vs_pseudo(result: dict[str, Any], out: str | Path, title: str = ""
     Raises:
         ValueError: the result has no ``trace``.
     """
-    from founder_gym.eval.plots import _pyplot
+    from founder_gym.eval.plots import _pyplot, save_figure
 
     if not result.get("trace"):
         raise ValueError("the evaluation result has no pseudo-reward trace (pass trace_fn)")
@@ -80,11 +80,7 @@ def plot_real_vs_pseudo(result: dict[str, Any], out: str | Path, title: str = ""
     axes[0].legend(fontsize=7)
     fig.suptitle(title or result["env_id"])
     fig.tight_layout()
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
-    return out
+    return save_figure(fig, out)
 
 
 def real_pseudo_correlation(result: dict[str, Any]) -> float:
