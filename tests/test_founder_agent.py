@@ -235,6 +235,8 @@ def test_offline_td3_baseline_trains_from_the_dataset_and_reloads(trained, tmp_p
     env_id = get_task(TASK).env_id
     result = founder_gym.evaluate(td3, env_id, n_episodes=2, env_kwargs=ENV)
     assert len(result["returns"]) == 2
+    again = founder_gym.evaluate(td3, env_id, n_episodes=2, env_kwargs=ENV)
+    assert again["returns"] == result["returns"]  # same seed, same episodes
     loaded = OfflineTD3.load(td3.save(tmp_path / "td3"), env=env_id)
     obs = gym.make(env_id, **ENV).reset(seed=2)[0]
     np.testing.assert_allclose(td3.predict(obs)[0], loaded.predict(obs)[0], rtol=1e-6)
