@@ -26,7 +26,8 @@ def test_comparison_means_over_seeds(tmp_path, capsys):
     )
     b = _agent(tmp_path, "f1", "temporal_distance", {"cheetah-run": [0.4, 0.6]})
     c = _agent(tmp_path, "c0", "cosine", {"cheetah-run": [0.2]})
-    result = comparison([a, b, c])
+    result = comparison([c, a, b])
+    assert result["methods"] == ["FOUNDER", "FOUNDER w/o TempD"]  # the paper's order
     run = result["cells"]["cheetah-run"]
     assert run["FOUNDER"] == {"mean": pytest.approx(0.6), "std": pytest.approx(0.1), "seeds": 2}
     assert run["FOUNDER w/o TempD"]["mean"] == pytest.approx(0.2)

@@ -1,10 +1,11 @@
 """A Table-1-style comparison of saved agents from their evaluation files.
 
 Each agent directory holds ``agent.json`` (FOUNDER and its model-based baselines) or
-``td3.json`` (offline TD3) or ``random.json`` (the uniform random policy), and ``eval/{task}-seed{s}.json`` files written by
-``founder-gym evaluate``. Agents of one method (e.g. FOUNDER trained with two seeds) are
-the seeds of that method's cell: the cell is the mean +- std over them of each agent's mean
-normalized score on the task.
+``td3.json`` (offline TD3) or ``random.json`` (the uniform random policy), and
+``eval/{task}-seed{s}.json`` files written by ``founder-gym evaluate``. Columns follow
+``COLUMN_ORDER`` (FOUNDER first, the random policy last), whatever the agents' order. Agents of one
+method (e.g. FOUNDER trained with two seeds) are the seeds of that method's cell: the cell
+is the mean +- std over them of each agent's mean normalized score on the task.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ METHOD_NAMES = {
     "genrl": "GenRL",
     "genrl_tempd": "GenRL-TempD",
 }
+COLUMN_ORDER = (*METHOD_NAMES.values(), "TD3", "TD3+BC", "random")
 
 
 def method_of(agent: Path) -> str:
@@ -61,7 +63,7 @@ def collect_scores(agents: list[str | Path]) -> dict[str, dict[str, list[float]]
 def comparison(agents: list[str | Path], tasks: list[str] | None = None) -> dict[str, Any]:
     """Rows (tasks, then ``overall``) x columns (methods) of ``(mean, std, seeds)``."""
     table = collect_scores(agents)
-    methods = list(table)
+    methods = sorted(table, key=lambda m: (*COLUMN_ORDER, m).index(m))
     tasks = tasks or sorted({t for m in table.values() for t in m})
     cells: dict[str, dict[str, Any]] = {}
     for task in tasks:
