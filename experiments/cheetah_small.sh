@@ -1,14 +1,17 @@
 #!/usr/bin/env bash
-# FOUNDER and FOUNDER w/o TempD on cheetah stand and run at the small preset, 2 seeds,
+# FOUNDER and its baselines on cheetah stand and run at the small preset, 2 seeds,
 # evaluated with the tasks' ground-truth rewards, then one comparison table.
+# REWARDS picks the model-based methods (temporal_distance = FOUNDER, cosine = w/o TempD,
+# wm_clip, genrl, genrl_tempd); TD3_STEPS > 0 adds offline TD3 with VLM rewards.
 #
 # Every stage is resumable and skipped when done, so rerunning the script continues where
-# a stopped run left off. The first agent runs alone (it trains the shared pretraining
-# stages: world model, encoding, clip embeddings, aligner, mapping, distance); the others
-# then run JOBS at a time with one thread each.
+# a stopped run left off. The first agent of each reward runs alone (the first trains the
+# shared pretraining stages: world model, encoding, clip embeddings, aligner, mapping,
+# distance); the others then run JOBS at a time with one thread each.
 #
 #   bash experiments/cheetah_small.sh            # defaults below
 #   STEPS="wm=2000 behavior=2000" SEEDS="0 1 2" bash experiments/cheetah_small.sh
+#   REWARDS="wm_clip genrl" TD3_STEPS=300 bash experiments/cheetah_small.sh   # baselines
 set -euo pipefail
 FG=${FG:-.venv/bin/founder-gym}
 DATA=${DATA:-runs/datasets/cpu-small-cheetah-v0}
@@ -20,6 +23,7 @@ REWARDS=${REWARDS:-"temporal_distance cosine"}
 TASKS=${TASKS:-"cheetah-stand cheetah-run"}
 EPISODES=${EPISODES:-5}
 JOBS=${JOBS:-2}
+TD3_STEPS=${TD3_STEPS:-0}
 export MUJOCO_GL=${MUJOCO_GL:-egl}
 
 one() {  # reward task seed
@@ -33,19 +37,38 @@ one() {  # reward task seed
   [ -f "$out/eval/$2-v0-seed0.json" ] ||
     "$FG" evaluate "$out" --task "$2" --episodes "$EPISODES" --seed 0
 }
-export -f one
-export FG DATA RUN AGENTS STEPS EPISODES
+td3() {  # task seed
+  local out="$AGENTS/td3-$1-seed$2"
+  [ -f "$out/td3.zip" ] ||
+    "$FG" baseline td3 --dataset "$DATA" --task "$1" --seed "$2" --steps "$TD3_STEPS" --out "$out"
+  [ -f "$out/eval/$1-v0-seed0.json" ] ||
+    "$FG" evaluate "$out" --task "$1" --episodes "$EPISODES" --seed 0
+}
+export -f one td3
+export FG DATA RUN AGENTS STEPS EPISODES TD3_STEPS
 
-jobs=()
+# Each reward's first agent runs alone: it trains what its reward needs beyond the shared
+# stages (WM-CLIP's reverse map, GenRL's connector), which parallel agents must not race on.
+first=() rest=()
 for reward in $REWARDS; do for task in $TASKS; do for seed in $SEEDS; do
-  jobs+=("$reward $task $seed")
+  if [ "${#first[@]}" -eq 0 ] || [ "${first[-1]%% *}" != "$reward" ]; then
+    first+=("$reward $task $seed")
+  else
+    rest+=("$reward $task $seed")
+  fi
 done; done; done
 start=$(date +%s)
-# shellcheck disable=SC2086
-one ${jobs[0]}
+for job in "${first[@]}"; do
+  # shellcheck disable=SC2086
+  one $job
+done
 status=0
-printf '%s\n' "${jobs[@]:1}" |
+printf '%s\n' "${rest[@]}" |
   OMP_NUM_THREADS=1 xargs -P "$JOBS" -L 1 bash -c 'one "$@"' _ || status=$?
+if [ "$TD3_STEPS" -gt 0 ]; then
+  for task in $TASKS; do for seed in $SEEDS; do echo "$task $seed"; done; done |
+    OMP_NUM_THREADS=1 xargs -P "$JOBS" -L 1 bash -c 'td3 "$@"' _ || status=$?
+fi
 # The random policy's row, from the same evaluation protocol.
 "$FG" baseline random --out "$AGENTS/random" --seed 0
 for task in $TASKS; do
