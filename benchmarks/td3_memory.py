@@ -15,7 +15,9 @@ from ``os.wait4``, so the rows do not share allocations:
 
 The peak includes file-backed pages: frames read from the memory-mapped episodes stay
 resident (shared, and dropped by the kernel under pressure), up to the dataset's frame bytes.
-The last two columns split the child's RSS at its end into anonymous and file-backed memory.
+The last two columns split the child's RSS at its end (the agent or buffer still alive) into
+anonymous and file-backed memory; the dataset row's peak above them is transient (a training
+step's activations and the buffer's batch).
 """
 
 from __future__ import annotations
@@ -42,11 +44,13 @@ def resident() -> dict[str, float]:
 
 def child(mode: str, dataset: str, steps: int, native: int) -> None:
     """The measured work of one row (runs in its own process)."""
-    work(mode, dataset, steps, native)
+    kept = work(mode, dataset, steps, native)  # alive while the split is read
     print(json.dumps(resident()))
+    del kept
 
 
-def work(mode: str, dataset: str, steps: int, native: int) -> None:
+def work(mode: str, dataset: str, steps: int, native: int) -> object:
+    """Build and fill what the row measures; returns it so it stays allocated."""
     import numpy as np
     from stable_baselines3.common.buffers import ReplayBuffer
 
@@ -54,12 +58,11 @@ def work(mode: str, dataset: str, steps: int, native: int) -> None:
     from founder_gym.data.dataset import OfflineDataset
 
     if mode == "imports":
-        return
+        return None
     data = OfflineDataset(dataset)
     if mode == "dataset":
         agent = OfflineTD3(data.domain, config=TD3Config(steps=steps), progress=False)
-        agent.learn(data, "a moving body", total_steps=steps)
-        return
+        return agent.learn(data, "a moving body", total_steps=steps)
     frames = TD3Config().frames
     import gymnasium as gym
 
@@ -81,6 +84,7 @@ def work(mode: str, dataset: str, steps: int, native: int) -> None:
             buffer.add(obs, nxt, actions[t], np.zeros(1), np.zeros(1), [{}])
             added += 1
         episode += 1
+    return buffer
 
 
 def peak_rss(mode: str, args: argparse.Namespace) -> tuple[float, dict[str, float]]:
