@@ -51,6 +51,7 @@ def child(mode: str, dataset: str, steps: int, native: int) -> None:
 
 def work(mode: str, dataset: str, steps: int, native: int) -> object:
     """Build and fill what the row measures; returns it so it stays allocated."""
+    import gymnasium as gym
     import numpy as np
     from stable_baselines3.common.buffers import ReplayBuffer
 
@@ -64,8 +65,6 @@ def work(mode: str, dataset: str, steps: int, native: int) -> object:
         agent = OfflineTD3(data.domain, config=TD3Config(steps=steps), progress=False)
         return agent.learn(data, "a moving body", total_steps=steps)
     frames = TD3Config().frames
-    import gymnasium as gym
-
     space = gym.spaces.Box(0, 255, (3 * frames, data.image_size, data.image_size), np.uint8)
     buffer = ReplayBuffer(
         native,
@@ -78,9 +77,13 @@ def work(mode: str, dataset: str, steps: int, native: int) -> object:
     added, episode = 0, 0
     while added < native:
         images, actions = data.images(episode % len(data)), data.actions(episode % len(data))
+        # Channel-first frames, the first repeated before the episode starts (as TD3 sees them).
+        chw = [images[max(i, 0)].transpose(2, 0, 1) for i in range(1 - frames, len(images))]
         for t in range(min(len(actions), native - added)):
-            obs = np.concatenate([images[max(i, 0)].transpose(2, 0, 1) for i in (t - 2, t - 1, t)])
-            nxt = np.concatenate([images[i].transpose(2, 0, 1) for i in (t - 1, t, t + 1)])
+            obs, nxt = (
+                np.concatenate(chw[t : t + frames]),
+                np.concatenate(chw[t + 1 : t + 1 + frames]),
+            )
             buffer.add(obs, nxt, actions[t], np.zeros(1), np.zeros(1), [{}])
             added += 1
         episode += 1

@@ -3,9 +3,10 @@
 Each agent directory holds ``agent.json`` (FOUNDER and its model-based baselines) or
 ``td3.json`` (offline TD3) or ``random.json`` (the uniform random policy), and
 ``eval/{task}-seed{s}.json`` files written by ``founder-gym evaluate``. Columns follow
-``COLUMN_ORDER`` (FOUNDER first, the random policy last), whatever the agents' order. Agents of one
-method (e.g. FOUNDER trained with two seeds) are the seeds of that method's cell: the cell
-is the mean +- std over them of each agent's mean normalized score on the task.
+``COLUMN_ORDER`` (FOUNDER first, the random policy last), whatever the agents' order.
+Agents of one method (e.g. FOUNDER trained with two seeds) are the seeds of that method's
+cell: the cell is the mean +- std over them of each agent's mean normalized score on the
+task.
 """
 
 from __future__ import annotations
