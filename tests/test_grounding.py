@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from founder_gym.distributions import TwoHot
+from founder_gym.common.distributions import TwoHot
 from founder_gym.grounding.config import DistanceConfig, MappingConfig, grounding_preset
 from founder_gym.grounding.distance import PairSampler, TemporalDistance
 from founder_gym.grounding.mapping import MappingFunction, kl_categorical

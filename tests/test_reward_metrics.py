@@ -3,13 +3,13 @@
 import numpy as np
 import pytest
 
+from founder_gym.common.stats import rankdata, spearman
 from founder_gym.eval.reward_metrics import (
     kmeans_boundary,
     rank_corr,
     regret_at_k,
     reward_consistency,
 )
-from founder_gym.eval.stats import rankdata, spearman
 
 
 def test_rank_corr_and_spearman_by_hand():

@@ -5,7 +5,7 @@ import json
 import imageio.v2 as imageio
 import numpy as np
 
-from founder_gym.eval.media import video_grid
+from founder_gym.common.media import video_grid
 from founder_gym.eval.tour import TourConfig, run_tour
 
 

@@ -16,10 +16,11 @@ from pathlib import Path
 import torch
 
 from founder_gym.behavior.config import BehaviorConfig
+from founder_gym.common.errors import CheckpointError
+from founder_gym.common.training_state import read_state
 from founder_gym.data.dataset import OfflineDataset
 from founder_gym.grounding.config import DistanceConfig, MappingConfig
 from founder_gym.vlm.base import VideoLanguageModel
-from founder_gym.worldmodel.checkpoint import CheckpointError, read_state
 from founder_gym.worldmodel.config import TrainConfig, WorldModelConfig
 
 

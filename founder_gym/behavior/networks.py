@@ -14,7 +14,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from founder_gym.behavior.config import BehaviorConfig
-from founder_gym.distributions import TwoHot
+from founder_gym.common.distributions import TwoHot
 from founder_gym.worldmodel.networks import mlp
 
 

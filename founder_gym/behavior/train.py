@@ -30,13 +30,13 @@ from founder_gym.behavior.learner import (
     start_states,
     temporal_distance_reward,
 )
-from founder_gym.grounding.states import EncodedStates
-from founder_gym.worldmodel.checkpoint import (
+from founder_gym.common.training_state import (
     load_training_state,
     read_run_config,
     write_checkpoint,
     write_run_config,
 )
+from founder_gym.grounding.states import EncodedStates
 from founder_gym.worldmodel.model import WorldModel
 
 GOAL_FILE = "goal.safetensors"
@@ -166,7 +166,7 @@ def load_behavior(
     out: str | Path, feat_size: int, action_dim: int
 ) -> tuple[ImaginationLearner, dict[str, Any], dict[str, torch.Tensor]]:
     """A trained policy: the learner (eval mode), its ``config.json`` and goal tensors."""
-    from founder_gym.worldmodel.checkpoint import CHECKPOINT_DIR, WEIGHTS_FILE, read_state
+    from founder_gym.common.training_state import CHECKPOINT_DIR, WEIGHTS_FILE, read_state
 
     out = Path(out)
     meta = read_run_config(out)

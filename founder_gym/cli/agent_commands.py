@@ -264,7 +264,7 @@ def _report(args: argparse.Namespace, console: Console) -> int:
 
 
 def _prompt_video(args: argparse.Namespace, console: Console) -> int:
-    from founder_gym.eval.media import write_gif
+    from founder_gym.common.media import write_gif
     from founder_gym.eval.prompt_videos import render_prompt_video
 
     camera: int | str | None = args.camera
@@ -321,11 +321,12 @@ def _reward_eval(args: argparse.Namespace, console: Console) -> int:
     from founder_gym.agents import Founder
     from founder_gym.behavior.train import make_reward
     from founder_gym.cli.vlm_commands import vlm_from_args
+    from founder_gym.common.errors import CheckpointError
     from founder_gym.data.dataset import OfflineDataset
     from founder_gym.eval.reward_eval import evaluate_reward
     from founder_gym.grounding import train as grounding
     from founder_gym.tasks import get_task
-    from founder_gym.worldmodel.checkpoint import CheckpointError, load_world_model, read_run_config
+    from founder_gym.worldmodel.checkpoint import load_world_model, read_run_config
 
     if args.every < 1:
         raise ValueError(f"--every must be >= 1, got {args.every}")

@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 from rich.table import Table
 
+from founder_gym.common.media import label_video, video_grid, write_gif
 from founder_gym.data.dataset import OfflineDataset
-from founder_gym.eval.media import label_video, video_grid, write_gif
 
 
 def info_tables(dataset: OfflineDataset) -> list[Table]:

@@ -125,7 +125,7 @@ def evaluate(
     normalized = [normalized_score(env_id, s) for s in scores]
     video = None
     if video_dir is not None and frames:
-        from founder_gym.eval.media import video_grid, write_gif
+        from founder_gym.common.media import video_grid, write_gif
 
         grid = video_grid(
             [np.stack([f[i] for f in frames]) for i in range(n_episodes)],

@@ -76,7 +76,7 @@ def make_prompt_set(
 ) -> dict:
     """Render the prompt set ``kind`` from the experts of the datasets under ``datasets``
     (``pattern`` names each domain's dataset folder); returns the manifest."""
-    from founder_gym.eval.media import write_gif
+    from founder_gym.common.media import write_gif
     from founder_gym.eval.prompt_videos import expert_path, render_prompt_video
 
     out = Path(out) / kind

@@ -11,7 +11,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from founder_gym.eval.stats import spearman
+from founder_gym.common.stats import spearman
 
 
 def _check(returns: np.ndarray, pseudo: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -15,7 +15,7 @@ from rich.console import Console
 from rich.progress import Progress
 from rich.table import Table
 
-from founder_gym.eval.media import label_video, video_grid, write_gif
+from founder_gym.common.media import label_video, video_grid, write_gif
 from founder_gym.eval.rollouts import RolloutResult, random_rollout
 from founder_gym.registry import registered_ids
 from founder_gym.reports import tasks_table

@@ -12,7 +12,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from founder_gym.distributions import TwoHot
+from founder_gym.common.distributions import TwoHot
 from founder_gym.grounding.config import DistanceConfig
 from founder_gym.grounding.states import EncodedStates
 from founder_gym.worldmodel.networks import mlp

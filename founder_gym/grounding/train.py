@@ -22,19 +22,19 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from founder_gym.data.dataset import OfflineDataset
-from founder_gym.eval.stats import spearman
-from founder_gym.grounding.config import DistanceConfig, MappingConfig, StageTraining
-from founder_gym.grounding.distance import PairSampler, TemporalDistance
-from founder_gym.grounding.mapping import MappingFunction
-from founder_gym.grounding.states import EncodedStates, rows_of, split_rows
-from founder_gym.worldmodel.checkpoint import (
-    CheckpointError,
+from founder_gym.common.errors import CheckpointError
+from founder_gym.common.stats import spearman
+from founder_gym.common.training_state import (
     load_training_state,
     read_run_config,
     write_checkpoint,
     write_run_config,
 )
+from founder_gym.data.dataset import OfflineDataset
+from founder_gym.grounding.config import DistanceConfig, MappingConfig, StageTraining
+from founder_gym.grounding.distance import PairSampler, TemporalDistance
+from founder_gym.grounding.mapping import MappingFunction
+from founder_gym.grounding.states import EncodedStates, rows_of, split_rows
 from founder_gym.worldmodel.config import WorldModelConfig, model_config_from_dict
 
 GROUNDING_DIR = "grounding"
@@ -206,7 +206,7 @@ def load_trained(
     """
     from safetensors.torch import load_file
 
-    from founder_gym.worldmodel.checkpoint import CHECKPOINT_DIR, WEIGHTS_FILE, read_state
+    from founder_gym.common.training_state import CHECKPOINT_DIR, WEIGHTS_FILE, read_state
 
     try:
         meta = read_run_config(out)

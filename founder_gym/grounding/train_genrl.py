@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from founder_gym.common.training_state import read_run_config
 from founder_gym.grounding.config import MappingConfig
 from founder_gym.grounding.connector import Connector
 from founder_gym.grounding.train import (
@@ -20,7 +21,6 @@ from founder_gym.grounding.train import (
     load_trained,
     stage_config,
 )
-from founder_gym.worldmodel.checkpoint import read_run_config
 from founder_gym.worldmodel.config import model_config_from_dict
 
 CONNECTOR_LENGTH = 8  # GenRL's 8-step chunks

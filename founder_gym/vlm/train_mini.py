@@ -21,8 +21,8 @@ import torch
 import torch.nn.functional as F
 from tqdm import trange
 
+from founder_gym.common.training_state import load_training_state, write_checkpoint
 from founder_gym.data.dataset import OfflineDataset
-from founder_gym.training_state import load_training_state, write_checkpoint
 from founder_gym.vlm.captions import caption_clip, caption_meaning
 from founder_gym.vlm.mini import MiniConfig, MiniVLMModel, load_minilm, minilm_sentences, save_mini
 

@@ -5,7 +5,8 @@
 quality) and ``encode`` (posterior states for the grounding stage).
 """
 
-from founder_gym.worldmodel.checkpoint import CheckpointError, load_world_model
+from founder_gym.common.errors import CheckpointError
+from founder_gym.worldmodel.checkpoint import load_world_model
 from founder_gym.worldmodel.config import PRESETS, TrainConfig, WorldModelConfig, preset
 from founder_gym.worldmodel.model import WorldModel
 from founder_gym.worldmodel.rssm import State

@@ -21,22 +21,11 @@ from pathlib import Path
 from typing import Any
 
 import torch
-from safetensors.torch import load_file
 
-from founder_gym.training_state import (  # noqa: F401 (re-exported)
-    CHECKPOINT_DIR,
-    CONFIG_FILE,
-    OPTIMIZER_FILE,
-    RNG_FILE,
-    STATE_FILE,
-    WEIGHTS_FILE,
-    CheckpointError,
-    load_training_state,
-    read_state,
-    write_checkpoint,
-    write_run_config,
-)
-from founder_gym.training_state import read_run_config as _read_run_config
+from founder_gym.common.checkpoint_io import load_weights
+from founder_gym.common.errors import CheckpointError
+from founder_gym.common.training_state import CHECKPOINT_DIR, WEIGHTS_FILE, read_state
+from founder_gym.common.training_state import read_run_config as _read_run_config
 from founder_gym.worldmodel.config import (
     WorldModelConfig,
     model_config_from_dict,
@@ -73,11 +62,7 @@ def load_world_model(run: str | Path, device: str | torch.device = "cpu") -> Any
     read_state(run)
     model_config: WorldModelConfig = model_config_from_dict(config["model"])
     model = WorldModel(model_config, int(config["action_dim"]), config["train"]["precision"])
-    weights = load_file(str(run / CHECKPOINT_DIR / WEIGHTS_FILE))
-    try:
-        model.load_state_dict(weights)
-    except RuntimeError as error:
-        raise CheckpointError(f"{run}: weights do not match its config: {error}") from error
+    load_weights(model, run / CHECKPOINT_DIR / WEIGHTS_FILE)
     return model.to(device).eval()
 
 

@@ -101,7 +101,7 @@ def openloop_video(
     model: WorldModel, batch: dict[str, torch.Tensor], context: int, horizon: int, clips: int = 4
 ) -> np.ndarray:
     """uint8 ``(T, H, W, 3)`` video: per clip, truth above prediction, clips side by side."""
-    from founder_gym.eval.media import label_video, video_grid
+    from founder_gym.common.media import label_video, video_grid
     from founder_gym.worldmodel.networks import to_uint8
 
     small = {k: v[:clips] for k, v in batch.items()}

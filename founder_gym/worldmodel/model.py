@@ -14,7 +14,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from founder_gym.distributions import symlog
+from founder_gym.common.distributions import symlog
 from founder_gym.worldmodel.config import WorldModelConfig
 from founder_gym.worldmodel.networks import Decoder, Encoder, mlp, to_model_pixels
 from founder_gym.worldmodel.rssm import RSSM, State

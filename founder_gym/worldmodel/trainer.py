@@ -18,18 +18,18 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from founder_gym.data.dataset import OfflineDataset
-from founder_gym.data.sampler import SequenceSampler
-from founder_gym.data.storage import DatasetError
-from founder_gym.worldmodel.checkpoint import (
+from founder_gym.common.errors import NonFiniteLossError
+from founder_gym.common.training_state import (
     CONFIG_FILE,
     load_training_state,
-    read_run_config,
     read_state,
-    run_config_payload,
     write_checkpoint,
     write_run_config,
 )
+from founder_gym.data.dataset import OfflineDataset
+from founder_gym.data.sampler import SequenceSampler
+from founder_gym.data.storage import DatasetError
+from founder_gym.worldmodel.checkpoint import read_run_config, run_config_payload
 from founder_gym.worldmodel.config import (
     TrainConfig,
     WorldModelConfig,
@@ -40,10 +40,6 @@ from founder_gym.worldmodel.evaluate import Quality, evaluate, openloop_video, s
 from founder_gym.worldmodel.model import LOSS_TERMS, WorldModel
 
 HOLDOUT_EVERY = 10  # every 10th episode is held out for evaluation
-
-
-class NonFiniteLossError(FloatingPointError):
-    """A loss term or the gradient norm became NaN or infinite."""
 
 
 @dataclass
@@ -237,7 +233,7 @@ def _write_video(
     step: int,
     writer: Any,
 ) -> None:
-    from founder_gym.eval.media import write_gif
+    from founder_gym.common.media import write_gif
 
     length = config.context + config.openloop_horizon
     if int(data.lengths[episodes].max(initial=-1)) + 1 < length:

@@ -21,7 +21,10 @@ from pathlib import Path
 from typing import Any
 
 import torch
-from safetensors.torch import load_file, save_file
+from safetensors.torch import save_file
+
+from founder_gym.common.checkpoint_io import load_weights
+from founder_gym.common.errors import CheckpointError
 
 CONFIG_FILE = "config.json"
 CHECKPOINT_DIR = "checkpoint"
@@ -29,10 +32,6 @@ WEIGHTS_FILE = "model.safetensors"
 OPTIMIZER_FILE = "optimizer.pt"
 STATE_FILE = "state.json"
 RNG_FILE = "rng.pt"
-
-
-class CheckpointError(FileNotFoundError):
-    """A run directory without a usable checkpoint or config."""
 
 
 def write_checkpoint(
@@ -84,7 +83,7 @@ def load_training_state(
     """Restore weights, optimiser and RNG state; returns ``state.json``."""
     state = read_state(run)
     ckpt = run / CHECKPOINT_DIR
-    model.load_state_dict(load_file(str(ckpt / WEIGHTS_FILE)))
+    load_weights(model, ckpt / WEIGHTS_FILE)
     optimizer.load_state_dict(torch.load(ckpt / OPTIMIZER_FILE, weights_only=True))
     rng = torch.load(ckpt / RNG_FILE, weights_only=True)
     torch.set_rng_state(rng["torch"])
