@@ -43,13 +43,10 @@ def test_collect_every_family_and_policy(tmp_path, domain, policy):
     for other in (t for t in privileged if t.startswith("reward/")):
         assert privileged[other].shape == (data.lengths[0] + 1,)
     assert len([k for k in privileged if k.startswith("reward/")]) >= 3  # every task of the domain
-    if policy != "random":
-        assert (
-            tmp_path
-            / "ds"
-            / "experts"
-            / f"{task}-{'explore' if policy == 'explore' else 'expert'}.zip"
-        ).exists()
+    if policy != "random":  # weights-only storage: safetensors plus a JSON record, no zip
+        experts = tmp_path / "ds" / "experts"
+        name = f"{task}-{'explore' if policy == 'explore' else 'expert'}"
+        assert sorted(p.name for p in experts.iterdir()) == [f"{name}.json", f"{name}.safetensors"]
 
 
 def test_workers_split_random_collection(tmp_path):

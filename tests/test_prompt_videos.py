@@ -4,25 +4,33 @@ from __future__ import annotations
 
 import gymnasium as gym
 import numpy as np
+import pytest
 from stable_baselines3 import SAC
 
 from founder_gym.cli.main import main
+from founder_gym.data.policies import save_sb3_expert
 from founder_gym.envs.wrappers import SB3ObservationWrapper
 from founder_gym.eval.prompt_videos import expert_path, render_prompt_video
 
 
-def _save_expert(root, task="reach-top-left"):
+def _save_expert(root, task="reach-top-left", legacy=False):
     env = SB3ObservationWrapper(gym.make(f"founder/{task}-v0"), ("state",))
     model = SAC("MlpPolicy", env, seed=0, learning_starts=10, verbose=0)
     model.learn(20)
     path = expert_path(root, task)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    model.save(path)
+    assert path.suffix == ".safetensors"
+    if legacy:  # what collections wrote before: an SB3 zip (read weights-only)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        model.save(path.with_suffix(".zip"))
+    else:
+        save_sb3_expert(model, path)
     return model
 
 
-def test_prompt_video_of_a_saved_expert(tmp_path, capsys):
-    _save_expert(tmp_path)
+@pytest.mark.parametrize("legacy", [False, True])
+def test_prompt_video_of_a_saved_expert(tmp_path, capsys, legacy):
+    _save_expert(tmp_path, legacy=legacy)
+    assert expert_path(tmp_path, "reach-top-left").suffix == (".zip" if legacy else ".safetensors")
     video = render_prompt_video(tmp_path, "reach-top-left", warmup=5)
     assert video.shape == (8, 64, 64, 3) and video.dtype == np.uint8
     assert np.array_equal(video, render_prompt_video(tmp_path, "reach-top-left", warmup=5))

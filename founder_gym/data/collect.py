@@ -4,7 +4,9 @@ Every part (policy, task, transitions) is cut into jobs; jobs run in this proces
 ``workers`` processes, and every finished episode is written by this process alone (so
 episode ids stay contiguous). Rerunning the same command after an interruption counts what
 each source already holds and collects only the rest; expert training continues from its
-last checkpoint.
+last checkpoint, ``experts/{task}-{kind}.safetensors`` with its ``.json`` record (read
+weights-only, see :func:`founder_gym.data.policies.save_sb3_expert`; a legacy ``.zip``
+there is never unpickled).
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ import gymnasium as gym
 from tqdm import tqdm
 
 from founder_gym.data.episode import Episode
-from founder_gym.data.policies import PolicyConfig, run_random, run_sb3
+from founder_gym.data.policies import EXPERT_SUFFIX, PolicyConfig, run_random, run_sb3
 from founder_gym.data.recipes import Part
 from founder_gym.data.recorder import EpisodeRecorder
 from founder_gym.data.storage import DatasetWriter, steps_by_source
@@ -112,7 +114,7 @@ def run_job(
             run_random(recorder, job.steps, config, job.seed)
         else:
             kind = "explore" if part.policy == "explore" else "expert"
-            model_path = out / EXPERTS_DIR / f"{part.task}-{kind}.zip"
+            model_path = out / EXPERTS_DIR / f"{part.task}-{kind}{EXPERT_SUFFIX}"
             run_sb3(
                 recorder,
                 job.steps,

@@ -1,9 +1,10 @@
 """Prompt videos rendered from a domain's saved experts (cross-embodiment, cross-view).
 
 ``render_prompt_video`` runs the SAC expert a collection trained for a task (its weights
-only, read with ``torch.load(weights_only=True)`` from the SB3 zip) in that task's env,
-from any camera, and keeps 8 consecutive frames after a warm-up, so the clip shows the
-behaviour (a running gait, a flip) rather than the reset pose.
+only: the ``experts/{task}-expert.safetensors`` a collection saves, or the ``policy.pth``
+of a legacy SB3 zip read with ``torch.load(weights_only=True)``; nothing is unpickled) in
+that task's env, from any camera, and keeps 8 consecutive frames after a warm-up, so the
+clip shows the behaviour (a running gait, a flip) rather than the reset pose.
 """
 
 from __future__ import annotations
@@ -21,21 +22,40 @@ WARMUP_STEPS = 100
 
 
 def expert_path(dataset: str | Path, task: str) -> Path:
-    """Where a collection saved the expert of ``task``."""
+    """Where a collection saved the expert of ``task``: its ``.safetensors`` file, or a
+    legacy SB3 ``.zip`` when only that exists (the ``.safetensors`` path when neither does)."""
     from founder_gym.data.collect import EXPERTS_DIR
+    from founder_gym.data.policies import EXPERT_SUFFIX, LEGACY_SUFFIX
 
-    return Path(dataset) / EXPERTS_DIR / f"{get_task(task).name}-expert.zip"
+    path = Path(dataset) / EXPERTS_DIR / f"{get_task(task).name}-expert{EXPERT_SUFFIX}"
+    legacy = path.with_suffix(LEGACY_SUFFIX)
+    return legacy if not path.is_file() and legacy.is_file() else path
 
 
 def load_expert(path: Path, env: gym.Env) -> Any:
-    """An SB3 SAC/PPO model over the env's privileged state, weights from ``path``."""
-    from founder_gym.data.policies import sb3_algorithm, sb3_policy_weights
+    """An SB3 SAC/PPO model over the env's privileged state, weights from ``path`` (a
+    ``.safetensors`` expert with its record, or a legacy SB3 zip's ``policy.pth``).
+
+    Raises:
+        FileNotFoundError: no file at ``path``.
+        CheckpointError: a file that is not weights-only, or written for another model.
+    """
+    from founder_gym.common.checkpoint_io import load_weights
+    from founder_gym.data.policies import (
+        LEGACY_SUFFIX,
+        SB3_POLICY,
+        load_sb3_expert,
+        sb3_algorithm,
+        sb3_policy_weights,
+    )
 
     if not path.is_file():
         raise FileNotFoundError(f"no saved expert at {path}; collect the task's expert data first")
-    _, algorithm = sb3_algorithm(env.action_space)
-    model = algorithm("MlpPolicy", env, seed=0, verbose=0, device="cpu")
-    model.policy.load_state_dict(sb3_policy_weights(path))
+    if path.suffix != LEGACY_SUFFIX:
+        return load_sb3_expert(path, env, seed=0, device="cpu", training=False)
+    _, algorithm = sb3_algorithm(env.action_space)  # legacy: SB3's default sizes
+    model = algorithm(SB3_POLICY, env, seed=0, verbose=0, device="cpu")
+    load_weights(model.policy, sb3_policy_weights(path), origin=str(path))
     return model
 
 

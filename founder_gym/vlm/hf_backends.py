@@ -1,9 +1,11 @@
 """Hugging Face backends: X-CLIP (video-text) and CLIP (image-text, frames averaged).
 
 Models load from a model id (users' machines with a hub connection or a warm cache) or a
-local directory; ``local_files_only=True`` never touches the network. Frames are resized
-to the model's image size and normalised with CLIP's statistics here, so no processor
-download is needed; the tokenizer is loaded from the same place as the model.
+local directory; ``local_files_only=True`` never touches the network. Weights load from
+safetensors only (``use_safetensors=True``): a pickled ``pytorch_model.bin`` is refused,
+never unpickled. Frames are resized to the model's image size and normalised with CLIP's
+statistics here, so no processor download is needed; the tokenizer is loaded from the
+same place as the model.
 """
 
 from __future__ import annotations
@@ -48,8 +50,17 @@ def _load(kind: str, source: str, local_files_only: bool):
     import transformers
 
     model_cls = {"xclip": transformers.XCLIPModel, "clip": transformers.CLIPModel}[kind]
+    path = Path(source)
+    pickled = sorted(path.glob("*.bin")) if path.is_dir() else []
+    if pickled and not list(path.glob("*.safetensors")):
+        raise FileNotFoundError(
+            f"{kind}: {path} holds only pickled weights ({pickled[0].name}), which are never "
+            f"unpickled; save the model as safetensors (save_pretrained writes model.safetensors)"
+        )
     try:
-        model = model_cls.from_pretrained(source, local_files_only=local_files_only)
+        model = model_cls.from_pretrained(
+            source, local_files_only=local_files_only, use_safetensors=True
+        )
         tokenizer = transformers.AutoTokenizer.from_pretrained(
             source, local_files_only=local_files_only
         )
