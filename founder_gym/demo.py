@@ -129,9 +129,8 @@ def _founder_agents(config: DemoConfig, data: Any, console: Console) -> dict[str
 
 
 def _td3_agent(config: DemoConfig, data: Any, console: Console) -> Path:
-    from dataclasses import replace
 
-    from founder_gym.baselines.td3 import TD3_PRESETS, OfflineTD3
+    from founder_gym.baselines.td3 import OfflineTD3, preset
     from founder_gym.tasks import get_task
 
     path = Path(config.out_dir) / "agents" / f"td3-{config.td3_task}"
@@ -144,7 +143,7 @@ def _td3_agent(config: DemoConfig, data: Any, console: Console) -> Path:
         config.domain,
         vlm=config.vlm,
         vlm_kwargs=config.vlm_kwargs,
-        config=replace(TD3_PRESETS[config.td3_preset], steps=config.td3_steps, seed=config.seed),
+        config=preset(config.td3_preset, steps=config.td3_steps, seed=config.seed),
     )
     td3.learn(data, prompt, log_dir=path / "tb")
     return td3.save(path)
@@ -153,11 +152,9 @@ def _td3_agent(config: DemoConfig, data: Any, console: Console) -> Path:
 def _evaluate_all(
     config: DemoConfig, founder: dict[str, Path], td3: Path, console: Console
 ) -> list[Path]:
-    import gymnasium as gym
-
-    from founder_gym.agents import Founder
-    from founder_gym.baselines.td3 import OfflineTD3
-    from founder_gym.eval.evaluate import RandomPolicy, evaluate, write_evaluation
+    from founder_gym.agents.kinds import load_agent
+    from founder_gym.agents.random_agent import RandomPolicy
+    from founder_gym.eval.evaluate import evaluate, write_evaluation
     from founder_gym.tasks import get_task
 
     out = Path(config.out_dir)
@@ -165,9 +162,7 @@ def _evaluate_all(
     jobs.append((td3, config.td3_task))
     randoms = []
     for task in config.tasks:
-        path = out / "agents" / f"random-{task}"
-        path.mkdir(parents=True, exist_ok=True)
-        (path / "random.json").write_text(json.dumps({"seed": config.seed}))
+        path = RandomPolicy.save_seed(out / "agents" / f"random-{task}", config.seed)
         randoms.append(path)
         jobs.append((path, task))
     console.print(f"[5/5] evaluating {len(jobs)} agents, {config.episodes} episodes each")
@@ -176,13 +171,7 @@ def _evaluate_all(
         target = path / "eval" / f"{Path(env_id).name}-seed{config.seed}.json"
         if target.is_file():
             continue
-        if (path / "td3.json").is_file():
-            policy: Any = OfflineTD3.load(path, env=env_id)
-        elif (path / "random.json").is_file():
-            space = gym.make(env_id, **config.env_kwargs).action_space
-            policy = RandomPolicy(space, config.seed)
-        else:
-            policy = Founder.load(path, env=env_id)
+        policy = load_agent(path, env_id, config.env_kwargs)
         result = evaluate(
             policy,
             env_id,

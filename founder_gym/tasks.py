@@ -197,3 +197,22 @@ def normalized_score(task_id: str, episode_return: float) -> float:
     """
     spec = get_task(task_id)
     return (float(episode_return) - spec.random_score) / (spec.expert_score - spec.random_score)
+
+
+def resolve_domain(env_id_or_domain: str) -> str:
+    """The domain of an env id, task name or domain name.
+
+    Raises:
+        ValueError: none of them.
+    """
+    try:
+        tasks_of_domain(env_id_or_domain)
+        return env_id_or_domain
+    except (KeyError, ValueError):
+        pass
+    try:
+        return get_task(env_id_or_domain).domain
+    except (KeyError, ValueError) as error:
+        raise ValueError(
+            f"{env_id_or_domain!r} is neither a domain, a task nor an env id"
+        ) from error

@@ -6,12 +6,18 @@ import numpy as np
 import pytest
 import torch
 
-from founder_gym.behavior.config import BehaviorConfig, behavior_preset
-from founder_gym.behavior.learner import ImaginationLearner, cosine_reward, start_states
+from founder_gym.behavior.config import BehaviorConfig
+from founder_gym.behavior.config import preset as behavior_preset
+from founder_gym.behavior.learner import (
+    ImaginationLearner,
+    cosine_reward,
+    start_states,
+    temporal_distance_reward,
+)
 from founder_gym.behavior.networks import Actor, Critic, Moments, lambda_returns
 from founder_gym.behavior.policy import GoalPolicy
-from founder_gym.behavior.train import fixed_goal, load_behavior, make_reward, train_behavior
-from founder_gym.grounding.config import grounding_preset
+from founder_gym.behavior.train import fixed_goal, load_behavior, train_behavior
+from founder_gym.grounding.config import preset as grounding_preset
 from founder_gym.grounding.train import load_distance, load_states, train_distance
 from founder_gym.worldmodel import preset
 from founder_gym.worldmodel.checkpoint import load_world_model
@@ -56,6 +62,128 @@ def test_actor_samples(discrete):
     torch.testing.assert_close(det, actor(torch.ones(2, 10), deterministic=True)[0])
 
 
+@pytest.mark.parametrize("discrete", [False, True])
+def test_actor_samples_from_a_generator_keep_their_gradients(discrete):
+    actor = Actor(10, 3, discrete, BehaviorConfig(units=16))
+    x = torch.randn(64, 10)
+    torch.manual_seed(1)
+    a1, logp, _ = actor(x, generator=torch.Generator().manual_seed(5))
+    torch.rand(100)  # the global RNG moves on: the generator's samples do not follow
+    a2, _, _ = actor(x, generator=torch.Generator().manual_seed(5))
+    torch.testing.assert_close(a1, a2, rtol=0, atol=0)
+    a3, _, _ = actor(x, generator=torch.Generator().manual_seed(6))
+    assert not torch.equal(a1, a3)
+    # reparameterised (continuous) or straight-through (discrete) gradients reach the actor
+    (a1.pow(2).sum() + logp.sum()).backward()
+    assert all(p.grad is not None and p.grad.abs().sum() > 0 for p in actor.parameters())
+
+
+POLICY_EPISODES, POLICY_STEPS, POLICY_GOAL_EVERY = 4, 5, 2
+
+
+def _untrained_policy_parts(discrete):
+    """A tiny untrained world model and actor, and a goal function that samples goals."""
+    from founder_gym.worldmodel import WorldModel
+
+    torch.manual_seed(0)
+    action_dim = 3 if discrete else 2
+    wm = WorldModel(preset("tiny", image_size=SIZE).model, action_dim)
+    feat = wm.config.feat_size
+    actor = Actor(2 * feat, action_dim, discrete, behavior_preset("tiny"))
+
+    def goal_fn(n, generator):
+        return torch.randn(n, feat, generator=generator)
+
+    return wm, actor, goal_fn
+
+
+def _rollout(policy, frames, disturb, deterministic=False):
+    """Actions and policy states of ``act`` on each ``(N, S, S, 3)`` frame; ``disturb()``
+    runs before each step (it consumes torch's global RNG)."""
+    state, start = None, np.ones(POLICY_EPISODES, bool)
+    actions, states = [], []
+    for frame in frames:
+        disturb()
+        action, state = policy.act(frame, state, start, deterministic=deterministic)
+        start = np.zeros(POLICY_EPISODES, bool)
+        actions.append(action)
+        states.append(state)
+    return actions, states
+
+
+@pytest.mark.parametrize("discrete", [False, True])
+def test_stochastic_policy_rollouts_follow_the_seed_not_the_global_rng(discrete):
+    wm, actor, goal_fn = _untrained_policy_parts(discrete)
+    rng = np.random.default_rng(0)
+    shape = (POLICY_STEPS, POLICY_EPISODES, SIZE, SIZE, 3)
+    frames = rng.integers(0, 256, shape, dtype=np.uint8)
+
+    def policy(seed):
+        return GoalPolicy(wm, actor, goal_fn, POLICY_GOAL_EVERY, discrete=discrete, seed=seed)
+
+    def reseed():
+        torch.manual_seed(123)
+
+    def consume():
+        torch.rand(1000)
+
+    actions1, states1 = _rollout(policy(7), frames, reseed)
+    actions2, states2 = _rollout(policy(7), frames, consume)
+    for a1, a2 in zip(actions1, actions2, strict=True):
+        np.testing.assert_array_equal(a1, a2)
+    for s1, s2 in zip(states1, states2, strict=True):
+        for x1, x2 in zip(s1, s2, strict=True):
+            np.testing.assert_array_equal(x1, x2)
+
+    actions3, states3 = _rollout(policy(8), frames, reseed)
+    assert any(not np.array_equal(a1, a3) for a1, a3 in zip(actions1, actions3, strict=True))
+    assert any(
+        not np.array_equal(s1[1], s3[1]) for s1, s3 in zip(states1, states3, strict=True)
+    )  # the posterior samples differ too
+
+
+@pytest.mark.parametrize("discrete", [False, True])
+def test_deterministic_policy_acts_on_modes_without_any_generator(discrete):
+    from founder_gym.worldmodel.rssm import State
+
+    wm, actor, goal_fn = _untrained_policy_parts(discrete)
+    frames = np.random.default_rng(1).integers(
+        0, 256, (POLICY_STEPS, POLICY_EPISODES, SIZE, SIZE, 3), dtype=np.uint8
+    )
+    policy = GoalPolicy(wm, actor, goal_fn, POLICY_GOAL_EVERY, discrete=discrete, seed=3)
+    actions, states = _rollout(policy, frames, lambda: torch.rand(10), deterministic=True)
+    # Each step again from the previous state, by hand, with no generator anywhere.
+    c = wm.config
+    prev = (
+        np.zeros((POLICY_EPISODES, c.deter), np.float32),
+        np.zeros((POLICY_EPISODES, c.stoch_size), np.float32),
+        np.zeros((POLICY_EPISODES, wm.action_dim), np.float32),
+    )
+    with torch.no_grad():
+        for t, (frame, action, state) in enumerate(zip(frames, actions, states, strict=True)):
+            first = torch.full((POLICY_EPISODES,), t == 0)
+            post, _ = wm.rssm.obs_step(
+                State(
+                    torch.from_numpy(prev[0]),
+                    torch.from_numpy(prev[1]),
+                    torch.zeros(POLICY_EPISODES, c.stoch, c.classes),
+                ),
+                torch.from_numpy(prev[2]),
+                wm.embed(torch.from_numpy(frame)[:, None])[:, 0],
+                first,
+                sample=False,
+            )
+            goal = torch.from_numpy(state[4])
+            expected, _, _ = actor(torch.cat([post.feat, goal], -1), deterministic=True)
+            np.testing.assert_array_equal(state[0], post.deter.numpy())
+            np.testing.assert_array_equal(state[1], post.stoch.numpy())
+            if discrete:
+                np.testing.assert_array_equal(action, expected.argmax(-1).numpy())
+            else:
+                np.testing.assert_array_equal(action, expected.numpy())
+            prev = state[:3]
+
+
 def test_config_errors():
     with pytest.raises(ValueError, match="'l2'"):
         BehaviorConfig(reward="l2")
@@ -64,7 +192,7 @@ def test_config_errors():
     with pytest.raises(ValueError, match="unknown behaviour preset"):
         behavior_preset("xl")
     with pytest.raises(ValueError, match="distance predictor"):
-        make_reward("temporal_distance", None)
+        temporal_distance_reward(None)
 
 
 @pytest.fixture(scope="module")
@@ -75,7 +203,7 @@ def toy_run(tmp_path_factory):
     torch.manual_seed(0)
     train_world_model(data, root / "run", p.model, p.train, progress=False, evaluate_at_end=False)
     encode_dataset(root / "run", data, progress=False)
-    _, distance = grounding_preset("tiny")
+    distance = grounding_preset("tiny").distance
     train_distance(root / "run", distance, progress=False)
     return root / "run"
 
@@ -127,7 +255,7 @@ def test_temporal_distance_policy_reaches_the_goal(toy_run, tmp_path):
         wm,
         states,
         fixed_goal(goal),
-        make_reward("temporal_distance", distance),
+        temporal_distance_reward(distance),
         config,
         {"reward": "temporal_distance"},
         {"goal": goal},
@@ -176,7 +304,7 @@ def test_a_behaviour_step_trains_only_the_actor_and_critic():
     start = start_states(
         torch.zeros(8, c.deter), torch.full((8, c.stoch, c.classes), 1 / c.classes)
     )
-    reward = make_reward("temporal_distance", distance)
+    reward = temporal_distance_reward(distance)
     from founder_gym.behavior.learner import freeze
 
     freeze(wm)

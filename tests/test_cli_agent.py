@@ -1,10 +1,13 @@
-"""The agent CLI's input checks."""
+"""The agent CLI's input checks, and which errors the CLI prints as one line."""
 
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
+from founder_gym.cli import main as cli_main
 from founder_gym.cli.main import main
+from founder_gym.common.errors import CheckpointError, NonFiniteLossError
 
 
 def test_learn_refuses_bad_prompt_videos(tmp_path, capsys):
@@ -35,7 +38,7 @@ def test_stage_steps_replace_the_preset_budgets():
 
     agent = Founder("reach", preset="tiny", stage_steps={"wm": 7, "behavior": 9, "aligner": 5})
     config = agent.config(64)
-    assert (config.wm_train.steps, config.behavior.steps, config.aligner_steps) == (7, 9, 5)
+    assert (config.wm_train.steps, config.behavior.steps, config.aligner.steps) == (7, 9, 5)
     assert config.mapping.steps == Founder("reach", preset="tiny").config(64).mapping.steps
 
 
@@ -51,3 +54,46 @@ def test_random_baseline_folder_is_evaluated_and_compared(tmp_path, capsys):
     assert "random" in (tmp_path / "results" / "comparison.md").read_text()
     assert main([*args, "--pseudo"]) == 2
     assert "needs a FOUNDER agent" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    "error",
+    [
+        CheckpointError("runs/x/wm: no checkpoint"),
+        NonFiniteLossError("the loss term kl is nan"),
+        ValueError("bad value"),
+        KeyError("unknown task"),
+        FileExistsError("already there"),
+        ImportError("pip install founder-gym[clip]"),
+    ],
+)
+def test_user_errors_print_one_line_and_exit_2(monkeypatch, capsys, error):
+    def fail(args, console):
+        raise error
+
+    monkeypatch.setattr(cli_main, "_cmd_tasks", fail)
+    assert main(["tasks"]) == 2
+    out = capsys.readouterr().out
+    assert out.startswith("error: ") and out.count("\n") == 1
+
+
+@pytest.mark.parametrize("error", [RuntimeError("a bug"), TypeError("a bug")])
+def test_bugs_keep_their_traceback(monkeypatch, error):
+    def fail(args, console):
+        raise error
+
+    monkeypatch.setattr(cli_main, "_cmd_tasks", fail)
+    with pytest.raises(type(error), match="a bug"):
+        main(["tasks"])
+
+
+def test_every_command_module_keeps_its_heavy_imports_lazy():
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, founder_gym.cli.main; print(sorted(m for m in ('torch', 'mujoco', "
+        "'dm_control', 'stable_baselines3', 'transformers') if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip().splitlines()[-1] == "[]"

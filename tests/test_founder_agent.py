@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import re
 from dataclasses import replace
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -16,11 +17,11 @@ import pytest
 import torch
 
 import founder_gym
-from founder_gym.agents.founder import Founder, prompt_key, resolve_domain
-from founder_gym.agents.stages import founder_config
+from founder_gym.agents.founder import Founder, prompt_key
+from founder_gym.agents.stages import preset as stage_preset
 from founder_gym.data.collect import collect
 from founder_gym.data.recipes import Part
-from founder_gym.tasks import get_task
+from founder_gym.tasks import get_task, resolve_domain
 from founder_gym.vlm import load_vlm
 from founder_gym.vlm.mini import MiniConfig
 from founder_gym.vlm.train_mini import MiniTrainConfig, train_mini
@@ -51,7 +52,7 @@ def trained(tmp_path_factory):
         progress=False,
     )
     vlm = load_vlm("mini", weights=weights)
-    config = founder_config("tiny", 32)
+    config = stage_preset("tiny", 32)
     # The point covers a tenth of the image: the tiny world model needs 800 steps to see it.
     config = replace(config, wm_train=replace(config.wm_train, steps=800))
     agent = Founder(
@@ -139,10 +140,86 @@ def test_stages_are_reused_and_bad_inputs_raise(trained):
     with pytest.raises(FileNotFoundError, match="not a saved FOUNDER agent"):
         Founder.load(root / "nothing")
     other = load_vlm("mini", weights=root / "mini.safetensors")
-    assert Founder.load  # loading with the same VLM is accepted below
     assert resolve_domain("founder/reach-top-left-v0") == "reach"
     assert prompt_key("Reach the top left!").startswith("reach-the-top-left-")
     assert other.identity == agent.vlm_identity
+
+
+def test_loading_checks_the_vlm_the_format_and_every_file(trained, tmp_path, capsys):
+    from safetensors.torch import load_file, save_file
+
+    from founder_gym.cli.main import main
+    from founder_gym.common.errors import CheckpointError
+
+    agent, _, root = trained
+    agent.learn_prompt(get_task(TASK).prompt)  # trained before: nothing retrains
+    saved = agent.save(tmp_path / "agent")
+    same = load_vlm("mini", weights=root / "mini.safetensors")
+    assert Founder.load(saved, vlm=same, progress=False).vlm_identity == agent.vlm_identity
+    shipped = load_vlm("mini")  # the embedded weights: another identity
+    assert shipped.identity != agent.vlm_identity
+    with pytest.raises(ValueError, match="grounded in VLM"):
+        Founder.load(saved, vlm=shipped, progress=False)
+
+    def copy(name):
+        import shutil
+
+        return Path(shutil.copytree(saved, tmp_path / name))
+
+    meta_of = lambda p: json.loads((p / "agent.json").read_text())  # noqa: E731
+    future = copy("future")
+    (future / "agent.json").write_text(json.dumps({**meta_of(future), "format": 99}))
+    with pytest.raises(CheckpointError, match="format 99"):
+        Founder.load(future)
+    unknown = copy("unknown-field")
+    meta = meta_of(unknown)
+    meta["behavior"]["horizon_typo"] = 3
+    (unknown / "agent.json").write_text(json.dumps(meta))
+    with pytest.raises(CheckpointError, match="unknown BehaviorConfig field 'horizon_typo'"):
+        Founder.load(unknown)
+    wrong = copy("wrong-shape")
+    weights = load_file(str(wrong / "behavior.safetensors"))
+    key = next(k for k, v in weights.items() if v.ndim == 2)
+    weights[key] = torch.zeros(weights[key].shape[0] + 1, weights[key].shape[1])
+    save_file(weights, str(wrong / "behavior.safetensors"))
+    with pytest.raises(CheckpointError, match=rf"behavior.safetensors: key '{re.escape(key)}'"):
+        Founder.load(wrong)
+    capsys.readouterr()
+    assert main(["evaluate", str(wrong), "--task", TASK, "--episodes", "1"]) == 2
+    out = capsys.readouterr().out.strip()
+    assert out.startswith("error:") and key in out and "Traceback" not in out
+
+
+def test_a_larger_step_budget_is_trained_on_resume(trained, tmp_path, caplog):
+    import shutil
+
+    from founder_gym.common.training_state import read_state
+    from founder_gym.grounding.train import train_distance
+
+    agent, _, _ = trained
+    wm = Path(shutil.copytree(agent.run / "wm", tmp_path / "wm"))
+    done = int(read_state(wm / "grounding" / "distance")["step"])
+    config = replace(agent.config(32).distance, steps=done + 20)
+    with caplog.at_level("WARNING", logger="founder_gym"):
+        train_distance(wm, config, resume=True, progress=False)
+    assert int(read_state(wm / "grounding" / "distance")["step"]) == done + 20
+    assert f"step budget {done} -> {done + 20}" in caplog.text
+    stored = json.loads((wm / "grounding" / "distance" / "config.json").read_text())
+    assert stored["config"]["steps"] == done + 20
+
+
+def test_a_run_refuses_another_dataset(trained, tmp_path):
+    from founder_gym.data.storage import DatasetError
+
+    agent, data, _ = trained
+    other = tmp_path / "another-reach"
+    part = Part("random", "reach-center", 300)
+    collect("reach", [part], other, image_size=32, progress=False, env_kwargs=ENV)
+    fresh = Founder("reach", vlm=agent.vlm, preset="tiny", run_dir=agent.run, config=agent._config)
+    with pytest.raises(DatasetError, match="another dataset") as error:
+        fresh.pretrain(other)
+    assert str(data.resolve()) in str(error.value) and str(other) in str(error.value)
+    assert "run_dir" in str(error.value)
 
 
 def test_temporal_distance_ranks_states_nearer_the_goal_higher(trained):
@@ -192,7 +269,7 @@ def test_wm_clip_baseline_on_the_same_pretraining(trained, tmp_path):
 
 def test_one_evaluation_for_founder_and_random(trained, tmp_path):
     import founder_gym
-    from founder_gym.eval.evaluate import RandomPolicy
+    from founder_gym.agents.random_agent import RandomPolicy
 
     agent, _, _ = trained
     agent.learn_prompt(corner_video())  # done before: resumes at its last step, no training
@@ -222,7 +299,8 @@ def test_genrl_tempd_baseline_runs_on_the_same_pretraining(trained):
 
 def test_offline_td3_baseline_trains_from_the_dataset_and_reloads(trained, tmp_path):
     import founder_gym
-    from founder_gym.baselines.td3 import TD3_PRESETS, OfflineTD3
+    from founder_gym.baselines.td3 import PRESETS as TD3_PRESETS
+    from founder_gym.baselines.td3 import OfflineTD3
 
     agent, data, _ = trained
     td3 = OfflineTD3("reach", vlm=agent.vlm, preset="tiny", bc=True, progress=False)

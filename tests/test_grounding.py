@@ -9,7 +9,8 @@ import pytest
 import torch
 
 from founder_gym.common.distributions import TwoHot
-from founder_gym.grounding.config import DistanceConfig, MappingConfig, grounding_preset
+from founder_gym.grounding.config import DistanceConfig, MappingConfig
+from founder_gym.grounding.config import preset as grounding_preset
 from founder_gym.grounding.distance import PairSampler, TemporalDistance
 from founder_gym.grounding.mapping import MappingFunction, kl_categorical
 from founder_gym.grounding.states import EncodedStates
@@ -138,15 +139,16 @@ def test_config_validation_and_presets():
         DistanceConfig(negative_fraction=1.5)
     with pytest.raises(ValueError, match="ensemble"):
         MappingConfig(ensemble=0)
-    m, d = grounding_preset("tiny", steps=7)
+    grounding = grounding_preset("tiny", steps=7)
+    m, d = grounding.mapping, grounding.distance
     assert m.steps == d.steps == 7
-    assert grounding_preset("small")[0].ensemble == 5
+    assert grounding_preset("small").mapping.ensemble == 5
     with pytest.raises(ValueError, match="unknown grounding preset"):
         grounding_preset("large")
 
 
 def test_aligned_reward_picks_the_best_cyclic_shift():
-    from founder_gym.grounding.connector import aligned_reward
+    from founder_gym.methods.genrl_connector import aligned_reward
 
     scores = torch.zeros(1, 3, 4)
     # Imagined step t matches target step (t + 2) mod 4.
@@ -158,7 +160,7 @@ def test_aligned_reward_picks_the_best_cyclic_shift():
 
 
 def test_connector_learns_a_sequence():
-    from founder_gym.grounding.connector import Connector
+    from founder_gym.methods.genrl_connector import Connector
 
     config = MappingConfig(units=64, layers=1)
     conn = Connector(6, WM, config, length=4)

@@ -73,6 +73,42 @@ def _uneven(root):
     return OfflineDataset(root / "uneven-v0")
 
 
+@pytest.fixture
+def grad_restored():
+    """Turn gradients back on after the test, whatever the code under test left."""
+    yield
+    torch.set_grad_enabled(True)
+
+
+@pytest.mark.parametrize("grad_before", [True, False])
+def test_encode_restores_the_grad_mode_on_errors_and_on_return(
+    trained, tmp_path, monkeypatch, grad_before, grad_restored
+):
+    run, _ = trained
+    # a dataset (and encoding directory) of its own, so nothing is cached and every episode
+    # goes to encode_episodes
+    name = f"fresh-grad-{'on' if grad_before else 'off'}-v0"
+    data = write_square_dataset(tmp_path / name, episodes=2, length=6, size=SIZE)
+    seen = []
+
+    def broken(*args, **kwargs):
+        seen.append(torch.is_grad_enabled())
+        raise RuntimeError("encoding failed")
+
+    import founder_gym.worldmodel.encode as encode_module
+
+    with monkeypatch.context() as patch:
+        patch.setattr(encode_module, "encode_episodes", broken)
+        torch.set_grad_enabled(grad_before)
+        with pytest.raises(RuntimeError, match="encoding failed"):
+            encode_dataset(run, data, progress=False)
+        assert seen == [False]  # encoding ran without gradients
+        assert torch.is_grad_enabled() is grad_before
+    torch.set_grad_enabled(grad_before)
+    assert encode_dataset(run, data, progress=False)[1] == 2
+    assert torch.is_grad_enabled() is grad_before
+
+
 def test_encode_refuses_another_domain_and_missing_runs(trained, tmp_path):
     run, _ = trained
     import numpy as np

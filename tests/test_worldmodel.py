@@ -9,6 +9,7 @@ import pytest
 import torch
 from safetensors.torch import load_file
 
+from founder_gym.common.errors import NonFiniteLossError
 from founder_gym.common.training_state import CHECKPOINT_DIR, WEIGHTS_FILE
 from founder_gym.data.dataset import OfflineDataset
 from founder_gym.data.sampler import SequenceSampler
@@ -16,7 +17,7 @@ from founder_gym.data.storage import DatasetError
 from founder_gym.worldmodel import CheckpointError, WorldModel, WorldModelConfig, preset
 from founder_gym.worldmodel.checkpoint import load_world_model
 from founder_gym.worldmodel.config import TrainConfig
-from founder_gym.worldmodel.trainer import NonFiniteLossError, train_world_model
+from founder_gym.worldmodel.trainer import train_world_model
 from tests.toy_data import write_square_dataset
 
 SIZE = 32

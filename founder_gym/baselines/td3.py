@@ -24,6 +24,8 @@ from tqdm import trange
 
 from founder_gym.baselines.dataset_buffer import DatasetReplayBuffer
 from founder_gym.baselines.drq import DrQEncoder
+from founder_gym.common.checkpoint_io import config_from_dict, load_weights
+from founder_gym.common.presets import choose
 from founder_gym.data.dataset import OfflineDataset
 from founder_gym.data.policies import sb3_policy_weights
 from founder_gym.data.storage import DatasetError
@@ -78,11 +80,16 @@ class TD3Config:
             raise ValueError(f"TD3Config.bc_alpha must be > 0 or None, got {self.bc_alpha!r}")
 
 
-TD3_PRESETS = {
+PRESETS: dict[str, TD3Config] = {
     "tiny": TD3Config(steps=100, batch_size=32, net_arch=(64, 64), features_dim=32, train_chunk=25),
     "small": TD3Config(),
     "paper": TD3Config(steps=500_000, net_arch=(1024, 1024)),
 }
+
+
+def preset(name: str, **overrides: Any) -> TD3Config:
+    """The offline TD3 config of preset ``name`` with fields replaced (raises ValueError)."""
+    return choose(PRESETS, name, "TD3", **overrides)
 
 
 class TD3BC(TD3):
@@ -180,12 +187,11 @@ class OfflineTD3:
         vlm_kwargs: dict[str, Any] | None = None,
         progress: bool = True,
     ) -> None:
-        from founder_gym.agents.founder import resolve_domain
+        from founder_gym.tasks import resolve_domain
 
-        if preset not in TD3_PRESETS:
-            raise ValueError(f"unknown TD3 preset {preset!r}; known: {', '.join(TD3_PRESETS)}")
+        chosen = choose(PRESETS, preset, "TD3")
         self.domain = resolve_domain(env_id_or_domain)
-        self.config = config or TD3_PRESETS[preset]
+        self.config = config or chosen
         if bc and self.config.bc_alpha is None:
             self.config = replace(self.config, bc_alpha=2.5)
         self._vlm_spec, self._vlm_kwargs = vlm, dict(vlm_kwargs or {})
@@ -341,7 +347,7 @@ class OfflineTD3:
             FileNotFoundError: not a saved offline TD3.
             ValueError: ``env`` of another domain.
         """
-        from founder_gym.agents.founder import resolve_domain
+        from founder_gym.tasks import resolve_domain
 
         path = Path(path)
         if not (path / CONFIG_FILE).is_file() or not (path / MODEL_FILE).is_file():
@@ -353,15 +359,16 @@ class OfflineTD3:
             raise ValueError(
                 f"{path}: TD3 agent of domain {meta['domain']!r}, not {resolve_domain(env)!r}"
             )
-        config = dict(meta["config"])
-        config["net_arch"] = tuple(config["net_arch"])
-        agent = cls(meta["domain"], preset="small", config=TD3Config(**config), progress=progress)
+        config = config_from_dict(TD3Config, meta.get("config"), path / CONFIG_FILE)
+        agent = cls(meta["domain"], preset="small", config=config, progress=progress)
         space = gym.spaces.Box(
             np.array(meta["action_space"]["low"], np.float32),
             np.array(meta["action_space"]["high"], np.float32),
         )
         agent.model = agent._build(int(meta["image_size"]), space)
-        agent.model.policy.load_state_dict(sb3_policy_weights(path / MODEL_FILE))
+        load_weights(
+            agent.model.policy, sb3_policy_weights(path / MODEL_FILE), str(path / MODEL_FILE)
+        )
         agent.model.policy.set_training_mode(False)
         agent.meta = meta
         return agent

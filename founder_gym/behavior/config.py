@@ -1,13 +1,31 @@
 """Typed configuration of goal-conditioned behaviour learning in imagination.
 
-DreamerV3's actor-critic constants (v1, as GenRL and FOUNDER use them), with the horizon,
-gamma and lambda of the FOUNDER appendix.
+Where the defaults come from. The FOUNDER paper says only that it applies "Dreamer-style
+actor-critic learning"; it writes the horizon ``H`` and discount ``gamma`` as symbols and
+gives no value for them, for lambda or for the optimiser. So:
+
+- ``horizon`` 16 and ``gamma`` 0.99: GenRL's configuration (``imag_horizon: 16`` and
+  ``discount: 0.99`` in ``conf/defaults/genrl.yaml`` of mazpie/genrl), whose data, aligner
+  and baseline code the paper reuses. DreamerV3 itself imagines 15 steps and discounts with
+  ``gamma = 1 - 1/333``, about 0.997 (``imag_horizon: 15``, ``horizon: 333``).
+- ``lam`` 0.95: DreamerV3's ``return_lambda``, which GenRL keeps (``discount_lambda: 0.95``).
+- learning rates, Adam epsilon, gradient clipping, entropy bonus, critic bins, slow-critic
+  EMA rate, return-normalisation decay, actor std range and unimix: DreamerV3's defaults
+  (``configs.yaml`` of danijar/dreamerv3, first release, January 2023).
+- from the FOUNDER paper: the goal is the mean of ``Q(z | e_g)`` in DMC and Kitchen and a
+  sample in Minecraft, re-selected every 8 env steps at rollout (``goal_sample``,
+  ``goal_every``), and the temporal-distance rewards are normalised (``reward_norm``), all
+  in its appendix's implementation details; behaviour learning gets at most 50K gradient
+  updates (100K in Minecraft), in its experiments section (the ``paper`` preset's
+  ``steps``).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass
 from typing import Any
+
+from founder_gym.common.presets import choose
 
 REWARDS = ("temporal_distance", "cosine", "wm_clip")
 
@@ -81,7 +99,7 @@ class BehaviorConfig:
             raise ValueError("goal_every must be >= 1 and critic_bins >= 2")
 
 
-BEHAVIOR_PRESETS: dict[str, BehaviorConfig] = {
+PRESETS: dict[str, BehaviorConfig] = {
     "tiny": BehaviorConfig(
         units=64,
         layers=2,
@@ -104,16 +122,10 @@ BEHAVIOR_PRESETS: dict[str, BehaviorConfig] = {
 }
 
 
-def behavior_preset(name: str, **overrides: Any) -> BehaviorConfig:
+def preset(name: str, **overrides: Any) -> BehaviorConfig:
     """The behaviour config of preset ``name`` with fields replaced.
 
     Raises:
         ValueError: unknown preset or field.
     """
-    if name not in BEHAVIOR_PRESETS:
-        raise ValueError(f"unknown behaviour preset {name!r}; known: {', '.join(BEHAVIOR_PRESETS)}")
-    given = {k: v for k, v in overrides.items() if v is not None}
-    unknown = set(given) - {f.name for f in fields(BehaviorConfig)}
-    if unknown:
-        raise ValueError(f"unknown behaviour options {sorted(unknown)}")
-    return replace(BEHAVIOR_PRESETS[name], **given)
+    return choose(PRESETS, name, "behaviour", **overrides)

@@ -24,8 +24,14 @@ from founder_gym.worldmodel.rssm import State
 RewardFn = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
 
 
-def temporal_distance_reward(distance: nn.Module) -> RewardFn:
-    """``r = -D(z_t, z_g)`` over features ``(N, H, F)`` and goals ``(N, F)`` -> ``(N, H)``."""
+def temporal_distance_reward(distance: nn.Module | None) -> RewardFn:
+    """``r = -D(z_t, z_g)`` over features ``(N, H, F)`` and goals ``(N, F)`` -> ``(N, H)``.
+
+    Raises:
+        ValueError: no distance predictor.
+    """
+    if distance is None:
+        raise ValueError("the temporal-distance reward needs a trained distance predictor")
 
     def reward(feat: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
         return -distance(feat, goal[:, None])

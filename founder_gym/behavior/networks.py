@@ -31,10 +31,20 @@ class Actor(nn.Module):
         self.net = mlp(inp, config.units, config.layers, out)
 
     def forward(
-        self, x: torch.Tensor, deterministic: bool = False
+        self,
+        x: torch.Tensor,
+        deterministic: bool = False,
+        generator: torch.Generator | None = None,
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """Returns ``(action (..., A), log_prob (...), entropy (...))``; continuous actions
-        carry gradients (reparameterised), discrete ones straight-through."""
+        """Returns ``(action (..., A), log_prob (...), entropy (...))`` for features
+        ``x`` ``(..., 2F)``; continuous actions carry gradients (reparameterised), discrete ones
+        straight-through.
+
+        Args:
+            x: ``(..., 2F)`` features.
+            deterministic: the mode (the tanh of the mean, or the most likely index).
+            generator: the RNG of the sample (on ``x``'s device); torch's global RNG when None.
+        """
         raw = self.net(x)
         c = self.config
         if self.discrete:
@@ -45,7 +55,7 @@ class Actor(nn.Module):
                 index = probs.argmax(-1)
             else:
                 flat = probs.detach().reshape(-1, self.action_dim)
-                index = torch.multinomial(flat, 1).reshape(probs.shape[:-1])
+                index = torch.multinomial(flat, 1, generator=generator).reshape(probs.shape[:-1])
             onehot = F.one_hot(index, self.action_dim).to(probs.dtype)
             action = onehot + probs - probs.detach()
             logp = (logp_all * onehot).sum(-1)
@@ -53,7 +63,13 @@ class Actor(nn.Module):
             return action, logp, entropy
         mean, raw_std = raw.chunk(2, -1)
         std = (c.max_std - c.min_std) * torch.sigmoid(raw_std + 2.0) + c.min_std
-        pre = mean if deterministic else mean + std * torch.randn_like(std)
+        if deterministic:
+            pre = mean
+        elif generator is None:
+            pre = mean + std * torch.randn_like(std)
+        else:
+            noise = torch.randn(std.shape, generator=generator, dtype=std.dtype, device=std.device)
+            pre = mean + std * noise
         action = torch.tanh(pre)
         normal_logp = -0.5 * ((pre - mean) / std).pow(2) - std.log() - 0.5 * math.log(2 * math.pi)
         logp = (normal_logp - torch.log1p(-action.pow(2) + 1e-6)).sum(-1)

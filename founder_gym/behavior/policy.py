@@ -31,7 +31,9 @@ class GoalPolicy:
         goal_fn: ``(n, generator) -> (n, F)`` goals (mean or sampled).
         goal_every: steps between goal re-selections.
         discrete: actions are indices (returned as ints) rather than vectors.
-        seed: seed of the latent and action samples.
+        seed: seed of the goal, latent and action samples: one ``torch.Generator`` draws
+            them all, so a stochastic rollout depends on the seed and the inputs only,
+            never on torch's global RNG.
     """
 
     def __init__(
@@ -95,9 +97,14 @@ class GoalPolicy:
             embed,
             torch.from_numpy(first),
             sample=not deterministic,
+            generator=self.generator,
         )
         goal_t = torch.from_numpy(goal)
-        action, _, _ = self.actor(torch.cat([post.feat, goal_t], -1), deterministic=deterministic)
+        action, _, _ = self.actor(
+            torch.cat([post.feat, goal_t], -1),
+            deterministic=deterministic,
+            generator=self.generator,
+        )
         action = action.detach()
         if self.discrete:
             index = action.argmax(-1)

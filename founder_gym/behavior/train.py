@@ -9,8 +9,6 @@ states, step, RNG), TensorBoard scalars under ``tb/`` and the same scalars as JS
 
 from __future__ import annotations
 
-import json
-import time
 from collections.abc import Callable
 from dataclasses import asdict
 from pathlib import Path
@@ -18,29 +16,34 @@ from typing import Any
 
 import numpy as np
 import torch
-from safetensors.torch import load_file, save_file
-from tqdm import tqdm
+from safetensors.torch import save_file
 
 from founder_gym.behavior.config import BehaviorConfig
 from founder_gym.behavior.learner import (
     ImaginationLearner,
     RewardFn,
-    cosine_reward,
     freeze,
     start_states,
-    temporal_distance_reward,
 )
+from founder_gym.common.checkpoint_io import (
+    config_from_dict,
+    load_weights,
+    read_weights,
+    require_keys,
+)
+from founder_gym.common.training_loop import LoopSettings, TrainingLoop, resume_config
 from founder_gym.common.training_state import (
-    load_training_state,
+    CHECKPOINT_DIR,
+    CONFIG_FILE,
+    WEIGHTS_FILE,
     read_run_config,
-    write_checkpoint,
+    read_state,
     write_run_config,
 )
 from founder_gym.grounding.states import EncodedStates
 from founder_gym.worldmodel.model import WorldModel
 
 GOAL_FILE = "goal.safetensors"
-METRICS_FILE = "metrics.jsonl"  # one JSON line per log step (plots read it)
 GoalFn = Callable[[int, torch.Generator], torch.Tensor]
 
 
@@ -55,26 +58,6 @@ class _Optimizers:
 
     def load_state_dict(self, state: dict) -> None:
         self.learner.load_optimizer_state(state)
-
-
-def make_reward(
-    kind: str, distance: torch.nn.Module | None = None, reverse: torch.nn.Module | None = None
-) -> RewardFn:
-    """The reward function of ``kind``: ``temporal_distance`` (needs the predictor),
-    ``cosine`` or ``wm_clip`` (needs the reverse map; goals are prompt embeddings)."""
-    if kind == "temporal_distance":
-        if distance is None:
-            raise ValueError("the temporal-distance reward needs a trained distance predictor")
-        return temporal_distance_reward(freeze(distance))
-    if kind == "cosine":
-        return cosine_reward
-    if kind == "wm_clip":
-        if reverse is None:
-            raise ValueError("the WM-CLIP reward needs a trained reverse map")
-        from founder_gym.grounding.reverse import wm_clip_reward
-
-        return wm_clip_reward(freeze(reverse))
-    raise ValueError(f"unknown reward {kind!r}")
 
 
 def fixed_goal(goal: torch.Tensor) -> GoalFn:
@@ -116,65 +99,57 @@ def train_behavior(
     """
     out = Path(out)
     freeze(wm)
+    if resume:
+        stored = config_from_dict(
+            BehaviorConfig, read_run_config(out).get("config"), out / CONFIG_FILE
+        )
+        config = resume_config(stored, config, f"behaviour {out.name}")
     torch.manual_seed(config.seed)
     goal_size = int(goal_fn(1, torch.Generator().manual_seed(0)).shape[-1])
     learner = ImaginationLearner(
         states.feat_size, wm.action_dim, meta.get("discrete", False), config, goal_size
     )
-    step = 0
+    settings = LoopSettings(
+        config.steps,
+        config.log_every,
+        config.checkpoint_every,
+        f"behaviour {out.name}",
+        "behavior",
+        postfix=("reward",),
+    )
+    loop = TrainingLoop(out, learner, _Optimizers(learner), settings, progress)
     if resume:
-        step = int(load_training_state(out, learner, _Optimizers(learner))["step"])
-    elif (out / "checkpoint").exists():
-        raise FileExistsError(
-            f"{out} already holds a policy; pass resume=True (--resume) or remove it"
-        )
+        loop.restore()
+        write_run_config(out, {**meta, "config": asdict(config)})
     else:
+        loop.fresh()
         write_run_config(out, {**meta, "config": asdict(config)})
         save_file({k: v.detach().clone() for k, v in goal_tensors.items()}, str(out / GOAL_FILE))
-    from torch.utils.tensorboard import SummaryWriter
-
-    writer = SummaryWriter(str(out / "tb"), purge_step=step)
     rows = len(states)
-    last: dict[str, float] = {}
-    start, t0 = step, time.perf_counter()
-    bar = tqdm(total=config.steps, initial=step, desc=f"behaviour {out.name}", disable=not progress)
-    while step < config.steps:
+
+    def step_fn(step: int) -> dict[str, float]:
         rng = np.random.default_rng((config.seed, step))
         gen = torch.Generator().manual_seed(int(rng.integers(2**31)))
         pick = torch.from_numpy(rng.integers(0, rows, config.batch_size))
         begin = start_states(states.deter[pick], states.probs[pick], gen)
-        metrics = learner.train_step(wm, begin, goal_fn(config.batch_size, gen), reward_fn)
-        if not np.isfinite(metrics["actor_loss"]) or not np.isfinite(metrics["critic_loss"]):
-            raise FloatingPointError(f"behaviour loss is not finite at step {step}: {metrics}")
-        step += 1
-        bar.update(1)
-        if step % config.log_every == 0 or step == config.steps:
-            last = dict(metrics, steps_per_s=(step - start) / max(time.perf_counter() - t0, 1e-9))
-            for name, value in last.items():
-                writer.add_scalar(f"behavior/{name}", value, step)
-            with (out / METRICS_FILE).open("a") as f:
-                f.write(json.dumps({"step": step, **last}) + "\n")
-            bar.set_postfix(reward=f"{metrics['reward']:.3f}")
-        if step % config.checkpoint_every == 0 or step == config.steps:
-            write_checkpoint(out, learner, _Optimizers(learner), {"step": step})
-    bar.close()
-    writer.close()
-    return learner, last
+        return learner.train_step(wm, begin, goal_fn(config.batch_size, gen), reward_fn)
+
+    result = loop.run(step_fn)
+    return learner, result.last
 
 
 def load_behavior(
     out: str | Path, feat_size: int, action_dim: int
 ) -> tuple[ImaginationLearner, dict[str, Any], dict[str, torch.Tensor]]:
     """A trained policy: the learner (eval mode), its ``config.json`` and goal tensors."""
-    from founder_gym.common.training_state import CHECKPOINT_DIR, WEIGHTS_FILE, read_state
-
     out = Path(out)
     meta = read_run_config(out)
     read_state(out)
-    config = BehaviorConfig(**meta["config"])
-    goals = load_file(str(out / GOAL_FILE))
+    config = config_from_dict(BehaviorConfig, meta.get("config"), out / CONFIG_FILE)
+    goals = read_weights(out / GOAL_FILE)
+    require_keys(goals, ("goal",), out / GOAL_FILE)
     learner = ImaginationLearner(
         feat_size, action_dim, meta.get("discrete", False), config, int(goals["goal"].shape[-1])
     )
-    learner.load_state_dict(load_file(str(out / CHECKPOINT_DIR / WEIGHTS_FILE)))
+    load_weights(learner, out / CHECKPOINT_DIR / WEIGHTS_FILE)
     return learner.eval(), meta, goals

@@ -1,21 +1,33 @@
 """``founder-gym``: one command line for every stage of the pipeline.
 
 Subcommands:
-    tasks     print the task table (ids, prompts, normalisation scores)
-    demo      the end-to-end pipeline on the embedded defaults (make demo)
-    tour      a random policy on every task
-    collect   collect a reward-free offline dataset (random, explore, expert, recipes)
-    dataset   info, view or import-genrl a dataset
-    embed     cache the VLM clip embeddings of every dataset step
-    vlm       train or evaluate the mini VLM, or train a text-to-video aligner
-    pretrain  pretrain the world model, mapping or distance predictor
-    encode    store a world model's posterior states of a dataset
-    learn     learn a FOUNDER (or baseline) policy for a text or video prompt
-    evaluate  evaluate a saved agent with the task's ground-truth reward
-    compare   a Table-1-style table over evaluated agents
+    tasks        print the task table (ids, prompts, normalisation scores)
+    demo         the end-to-end pipeline on the embedded defaults (make demo)
+    tour         a random policy on every task
+    collect      collect a reward-free offline dataset (random, explore, expert, recipes)
+    dataset      info, view or import-genrl a dataset
+    embed        cache the VLM clip embeddings of every dataset step
+    vlm          train or evaluate the mini VLM, or train a text-to-video aligner
+    pretrain     pretrain the world model (wm), mapping or distance predictor
+    encode       store a world model's posterior states of a dataset
+    learn        learn a FOUNDER (or baseline) policy for a text or video prompt
+    baseline     an offline TD3 (or TD3+BC) baseline, or the random policy as an agent
+    evaluate     evaluate a saved agent with the task's ground-truth reward
+    compare      a Table-1-style table over evaluated agents
     reward-eval  reward consistency of each method on held-out episodes
+    prompt-set   cross-embodiment or cross-view prompt videos
+    report       one Markdown page of a FOUNDER run and its agents
     prompt-video render an 8-frame prompt video of a saved expert
-    report    one Markdown page of a FOUNDER run and its agents
+
+``tasks``, ``demo`` and ``tour`` live here; every stage's commands live in a module of
+``founder_gym.cli`` with an ``add_commands`` function: ``data`` (collect, dataset), ``vlm``
+(embed, vlm), ``worldmodel`` (pretrain wm, encode), ``grounding`` (pretrain mapping, pretrain
+distance), ``agents`` (learn), ``baselines`` (baseline) and ``eval`` (evaluate, compare,
+reward-eval, prompt-set, report, prompt-video).
+
+Errors of the user's input or files (a bad argument, a missing dataset or checkpoint, a
+non-finite loss, a missing optional dependency) print one ``error: ...`` line and exit with
+status 2; any other exception is a bug and keeps its traceback.
 """
 
 from __future__ import annotations
@@ -27,7 +39,8 @@ from pathlib import Path
 
 from rich.console import Console
 
-from founder_gym.cli import agent_commands, data_commands, vlm_commands, wm_commands
+from founder_gym.cli import agents, baselines, data, grounding, vlm, worldmodel
+from founder_gym.cli import eval as evaluation
 
 PIPED_WIDTH = 160
 
@@ -53,11 +66,7 @@ def _cmd_tour(args: argparse.Namespace, console: Console) -> int:
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of ``founder-gym``."""
-    parser = argparse.ArgumentParser(prog="founder-gym", description=__doc__.split("\n")[0])
-    sub = parser.add_subparsers(dest="command", required=True)
-
+def _add_main_commands(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("tasks", help="print the task table")
     p.set_defaults(func=_cmd_tasks)
 
@@ -71,11 +80,42 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="rollout seed (default: 0)")
     p.set_defaults(func=_cmd_tour)
 
-    data_commands.add_commands(sub)
-    vlm_commands.add_commands(sub)
-    wm_commands.add_commands(sub)
-    agent_commands.add_commands(sub)
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``founder-gym``."""
+    parser = argparse.ArgumentParser(prog="founder-gym", description=__doc__.split("\n")[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    _add_main_commands(sub)
+    data.add_commands(sub)
+    vlm.add_commands(sub)
+    # `pretrain` is shared: the world-model and grounding stages both register on it.
+    pretrain = sub.add_parser("pretrain", help="pretrain a FOUNDER stage offline")
+    pretrain_sub = pretrain.add_subparsers(dest="pretrain_command", required=True)
+    worldmodel.add_commands(sub, pretrain_sub)
+    grounding.add_commands(sub, pretrain_sub)
+    agents.add_commands(sub)
+    baselines.add_commands(sub)
+    evaluation.add_commands(sub)
     return parser
+
+
+def _user_errors() -> tuple[type[Exception], ...]:
+    """The exceptions ``main`` prints as one ``error:`` line: wrong input or files, never bugs
+    (``RuntimeError``, ``TypeError``, ``AttributeError`` ... keep their traceback)."""
+    from founder_gym.common.errors import CheckpointError, NonFiniteLossError
+    from founder_gym.data.storage import DatasetError
+
+    return (
+        DatasetError,  # a ValueError
+        CheckpointError,  # a FileNotFoundError
+        NonFiniteLossError,  # a FloatingPointError
+        ValueError,
+        KeyError,
+        FileNotFoundError,
+        FileExistsError,
+        FloatingPointError,
+        ImportError,
+    )
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -83,19 +123,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     # Piped or captured output gets wide lines instead of rich's 80-column wrapping.
     console = Console() if sys.stdout.isatty() else Console(width=PIPED_WIDTH)
-    from founder_gym.data.storage import DatasetError
-
+    user_errors = _user_errors()
     try:
         return args.func(args, console)
-    except (
-        DatasetError,
-        ValueError,
-        KeyError,
-        FileNotFoundError,
-        FileExistsError,
-        FloatingPointError,
-        ImportError,
-    ) as error:
+    except user_errors as error:
         console.print(f"[red]error:[/red] {error}")
         return 2
 

@@ -107,3 +107,17 @@ def write_run_config(run: Path, payload: dict[str, Any]) -> None:
     tmp = run / f".{CONFIG_FILE}.tmp"
     tmp.write_text(json.dumps(payload, indent=2, sort_keys=True))
     os.replace(tmp, run / CONFIG_FILE)
+
+
+def stage_done(run: str | Path, steps: int) -> bool:
+    """Whether ``run``'s checkpoint has reached ``steps`` (False without a checkpoint)."""
+    try:
+        return int(read_state(run)["step"]) >= steps
+    except CheckpointError:
+        return False
+
+
+def stage_started(run: str | Path) -> bool:
+    """Whether ``run`` holds a stage's config and checkpoint (so it can be resumed)."""
+    run = Path(run)
+    return (run / CONFIG_FILE).exists() and (run / CHECKPOINT_DIR).exists()

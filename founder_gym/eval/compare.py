@@ -18,32 +18,10 @@ from typing import Any
 
 import numpy as np
 
-METHOD_NAMES = {
-    "temporal_distance": "FOUNDER",
-    "cosine": "FOUNDER w/o TempD",
-    "wm_clip": "WM-CLIP",
-    "genrl": "GenRL",
-    "genrl_tempd": "GenRL-TempD",
-}
-COLUMN_ORDER = (*METHOD_NAMES.values(), "TD3", "TD3+BC", "random")
+from founder_gym.agents.kinds import method_of
+from founder_gym.methods import METHODS
 
-
-def method_of(agent: Path) -> str:
-    """The method name of a saved agent directory.
-
-    Raises:
-        FileNotFoundError: neither ``agent.json`` nor ``td3.json``.
-    """
-    if (agent / "agent.json").is_file():
-        return METHOD_NAMES.get(json.loads((agent / "agent.json").read_text())["reward"], "?")
-    if (agent / "td3.json").is_file():
-        bc = json.loads((agent / "td3.json").read_text())["config"].get("bc_alpha")
-        return "TD3+BC" if bc else "TD3"
-    if (agent / "random.json").is_file():
-        return "random"
-    raise FileNotFoundError(
-        f"{agent} is not a saved agent (no agent.json, td3.json or random.json)"
-    )
+COLUMN_ORDER = (*(entry.title for entry in METHODS.values()), "TD3", "TD3+BC", "random")
 
 
 def collect_scores(agents: list[str | Path]) -> dict[str, dict[str, list[float]]]:

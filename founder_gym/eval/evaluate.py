@@ -19,26 +19,6 @@ import numpy as np
 from founder_gym.tasks import episode_score, get_task, normalized_score
 
 
-class RandomPolicy:
-    """Uniform random actions behind SB3's ``predict`` signature (seeded)."""
-
-    def __init__(self, action_space: gym.Space, seed: int = 0) -> None:
-        self.action_space = action_space
-        self.action_space.seed(seed)
-
-    def predict(
-        self,
-        observation: Any,
-        state: Any = None,
-        episode_start: np.ndarray | None = None,
-        deterministic: bool = False,
-    ) -> tuple[np.ndarray, None]:
-        image = observation["image"] if isinstance(observation, dict) else observation
-        n = len(image) if np.ndim(image) == 4 else 1
-        actions = np.stack([self.action_space.sample() for _ in range(n)])
-        return (actions if np.ndim(image) == 4 else actions[0]), None
-
-
 def evaluate(
     policy: Any,
     env_id: str,

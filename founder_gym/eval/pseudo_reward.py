@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 import torch
 
-PER_STATE_REWARDS = ("temporal_distance", "cosine", "wm_clip")
+from founder_gym.methods import METHODS, get_method
 
 
 def pseudo_reward_fn(agent: Any) -> Callable[[Any], np.ndarray]:
@@ -28,21 +28,24 @@ def pseudo_reward_fn(agent: Any) -> Callable[[Any], np.ndarray]:
     Raises:
         ValueError: a reward that is not a function of one state (GenRL's sequence match).
     """
-    from founder_gym.behavior.train import make_reward
-    from founder_gym.grounding.train import load_distance, load_reverse
+    from founder_gym.methods.base import GoalContext
 
-    if agent.reward not in PER_STATE_REWARDS:
+    if not agent.method.per_state or agent.parts is None:
         raise ValueError(
             f"the {agent.reward!r} reward scores state sequences, not single states; "
-            f"pseudo-rewards are defined for {PER_STATE_REWARDS}"
+            "pseudo-rewards are defined for "
+            f"{tuple(name for name in METHODS if get_method(name).per_state)}"
         )
-    wm_dir = Path(agent.run) / "wm"
-    distance = reverse = None
-    if agent.reward == "temporal_distance":
-        distance = agent._parts.get("distance") or load_distance(wm_dir)
-    if agent.reward == "wm_clip":
-        reverse = load_reverse(wm_dir, agent.vlm_identity)
-    reward = make_reward(agent.reward, distance, reverse)
+    parts = agent.parts
+    context = GoalContext(
+        agent.layout.wm,
+        parts.wm,
+        parts.mapping,
+        parts.embedding,
+        agent.vlm_identity,
+        parts.behavior,
+    )
+    reward = agent.method.objective(context).reward
 
     @torch.no_grad()
     def trace(state: Any) -> np.ndarray:

@@ -13,10 +13,11 @@ import os
 from pathlib import Path
 from typing import Any
 
-from founder_gym.eval.compare import method_of
+from founder_gym.agents.kinds import method_of
+from founder_gym.common.run_layout import RunLayout, WorldModelRun
+from founder_gym.common.training_loop import METRICS_FILE
 from founder_gym.eval.plots import plot_curves
 
-REPORT_FILE = "report.md"
 CURVE_KEYS = ("reward", "return", "entropy")
 BEHAVIOR_KEYS = ("reward", "return", "entropy", "steps_per_s")
 
@@ -91,7 +92,7 @@ def _world_model(wm: Path, base: Path) -> list[str]:
 
 def _grounding(wm: Path, base: Path) -> list[str]:
     lines = ["## Grounding (mapping, distance, baselines' modules)", ""]
-    stages = sorted(p for p in (wm / "grounding").glob("*") if p.is_dir())
+    stages = sorted(p for p in WorldModelRun(wm).grounding.glob("*") if p.is_dir())
     if not stages:
         return [*lines, "Not trained yet.", ""]
     for stage in stages:
@@ -107,13 +108,13 @@ def _grounding(wm: Path, base: Path) -> list[str]:
 
 def _behaviour(run: Path, base: Path, pictures: Path) -> list[str]:
     lines = ["## Behaviour (one policy per reward, prompt and seed)", ""]
-    runs = sorted(p for p in (run / "behavior").glob("*") if (p / "metrics.jsonl").is_file())
+    runs = sorted(p for p in RunLayout(run).behaviors.glob("*") if (p / METRICS_FILE).is_file())
     if not runs:
         return [*lines, "No policy learned yet.", ""]
     rows = []
     for policy in runs:
         meta = _read_json(policy / "config.json") or {}
-        metrics = (policy / "metrics.jsonl").read_text().splitlines()
+        metrics = (policy / METRICS_FILE).read_text().splitlines()
         last = json.loads(metrics[-1]) if metrics else {}
         rows.append(
             [
@@ -126,7 +127,7 @@ def _behaviour(run: Path, base: Path, pictures: Path) -> list[str]:
         )
     lines += _table(["policy", "reward", "prompt", "steps", *BEHAVIOR_KEYS], rows)
     curves = plot_curves(
-        {p.name: p / "metrics.jsonl" for p in runs},
+        {p.name: p / METRICS_FILE for p in runs},
         CURVE_KEYS,
         pictures / "behavior_curves.png",
         title="behaviour learning in imagination (pseudo-reward)",
@@ -187,16 +188,17 @@ def write_report(
         FileNotFoundError: ``run`` is not a FOUNDER run directory.
     """
     run = Path(run)
-    meta = _read_json(run / "founder.json")
+    layout = RunLayout(run)
+    meta = _read_json(layout.meta)
     if meta is None:
         raise FileNotFoundError(f"{run} is not a FOUNDER run directory (no founder.json)")
-    out = Path(out) if out is not None else run / REPORT_FILE
+    out = Path(out) if out is not None else layout.report
     base = out.parent
-    pictures = run / "report"
+    pictures = layout.report_pictures
     lines = [f"# FOUNDER run `{run}`", ""]
     lines += _table(["field", "value"], [[k, v] for k, v in meta.items()])
-    lines += _world_model(run / "wm", base)
-    lines += _grounding(run / "wm", base)
+    lines += _world_model(layout.wm.root, base)
+    lines += _grounding(layout.wm.root, base)
     lines += _behaviour(run, base, pictures)
     lines += _agents([Path(a) for a in agents or []], base)
     out.parent.mkdir(parents=True, exist_ok=True)

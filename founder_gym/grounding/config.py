@@ -9,6 +9,8 @@ from __future__ import annotations
 from dataclasses import dataclass, fields, replace
 from typing import Any
 
+from founder_gym.common.presets import choose
+
 
 def _check_positive(config: Any, names: tuple[str, ...]) -> None:
     for name in names:
@@ -23,6 +25,7 @@ class StageTraining:
 
     Attributes:
         steps, batch_size, lr: training.
+        grad_clip: bound of the global gradient norm.
         checkpoint_every, log_every: steps between checkpoints / TensorBoard scalars.
         holdout_every: every n-th episode is held out for the diagnostic.
         seed: seed of weights and batches.
@@ -31,13 +34,16 @@ class StageTraining:
     steps: int = 5000
     batch_size: int = 256
     lr: float = 3e-4
+    grad_clip: float = 100.0
     checkpoint_every: int = 1000
     log_every: int = 50
     holdout_every: int = 10
     seed: int = 0
 
     def __post_init__(self) -> None:
-        _check_positive(self, ("steps", "batch_size", "lr", "checkpoint_every", "log_every"))
+        _check_positive(
+            self, ("steps", "batch_size", "lr", "grad_clip", "checkpoint_every", "log_every")
+        )
 
 
 @dataclass(frozen=True)
@@ -103,8 +109,16 @@ class DistanceConfig(StageTraining):
                 raise ValueError(f"DistanceConfig.{name} must be in [0, 1], got {value!r}")
 
 
-GROUNDING_PRESETS: dict[str, tuple[MappingConfig, DistanceConfig]] = {
-    "tiny": (
+@dataclass(frozen=True)
+class GroundingConfig:
+    """The grounding stage's two modules: the mapping function and the distance predictor."""
+
+    mapping: MappingConfig
+    distance: DistanceConfig
+
+
+PRESETS: dict[str, GroundingConfig] = {
+    "tiny": GroundingConfig(
         MappingConfig(
             units=64,
             layers=1,
@@ -127,30 +141,29 @@ GROUNDING_PRESETS: dict[str, tuple[MappingConfig, DistanceConfig]] = {
             log_every=20,
         ),
     ),
-    "small": (MappingConfig(), DistanceConfig()),
-    "paper": (
+    "small": GroundingConfig(MappingConfig(), DistanceConfig()),
+    "paper": GroundingConfig(
         MappingConfig(units=1024, steps=50_000, batch_size=512),
         DistanceConfig(units=1024, layers=4, steps=50_000, batch_size=512),
     ),
 }
 
 
-def grounding_preset(name: str, **overrides: Any) -> tuple[MappingConfig, DistanceConfig]:
-    """The (mapping, distance) configs of preset ``name``; ``overrides`` set fields of both
+def preset(name: str, **overrides: Any) -> GroundingConfig:
+    """The grounding configs of preset ``name``; ``overrides`` set fields of both modules
     where they exist (e.g. ``steps``, ``seed``).
 
     Raises:
         ValueError: unknown preset or override.
     """
-    if name not in GROUNDING_PRESETS:
-        raise ValueError(
-            f"unknown grounding preset {name!r}; known: {', '.join(GROUNDING_PRESETS)}"
-        )
-    mapping, distance = GROUNDING_PRESETS[name]
+    chosen = choose(PRESETS, name, "grounding")
     given = {k: v for k, v in overrides.items() if v is not None}
-    known = {f.name for f in fields(MappingConfig)} | {f.name for f in fields(DistanceConfig)}
-    if set(given) - known:
-        raise ValueError(f"unknown grounding options {sorted(set(given) - known)}")
-    m = {k: v for k, v in given.items() if k in {f.name for f in fields(MappingConfig)}}
-    d = {k: v for k, v in given.items() if k in {f.name for f in fields(DistanceConfig)}}
-    return replace(mapping, **m), replace(distance, **d)
+    mapping_fields = {f.name for f in fields(MappingConfig)}
+    distance_fields = {f.name for f in fields(DistanceConfig)}
+    unknown = sorted(set(given) - mapping_fields - distance_fields)
+    if unknown:
+        raise ValueError(f"unknown grounding options {unknown}")
+    return GroundingConfig(
+        replace(chosen.mapping, **{k: v for k, v in given.items() if k in mapping_fields}),
+        replace(chosen.distance, **{k: v for k, v in given.items() if k in distance_fields}),
+    )

@@ -71,15 +71,26 @@ class MappingFunction(nn.Module):
         probs = (1 - self.unimix) * probs + self.unimix / self.classes
         return mean, std, probs.log()
 
-    def goal(self, embed: torch.Tensor, sample: bool = False) -> torch.Tensor:
-        """Goal features ``(N, deter + stoch * classes)``: the mean of Q (or a sample)."""
+    def goal(
+        self,
+        embed: torch.Tensor,
+        sample: bool = False,
+        generator: torch.Generator | None = None,
+    ) -> torch.Tensor:
+        """Goal features ``(N, deter + stoch * classes)``: the mean of Q, or a sample (one
+        ensemble head per row) drawn with ``generator`` (default the global RNG)."""
         mean, std, logp = self(embed)
         if not sample:
             return torch.cat([mean, logp.exp().mean(1).flatten(1)], -1)
-        h = mean + std * torch.randn_like(std)
-        head = torch.randint(0, logp.shape[1], (len(embed),), device=embed.device)
+        noise = torch.randn(std.shape, generator=generator, dtype=std.dtype, device=std.device)
+        h = mean + std * noise
+        head = torch.randint(
+            0, logp.shape[1], (len(embed),), generator=generator, device=embed.device
+        )
         probs = logp.exp()[torch.arange(len(embed)), head]
-        index = torch.multinomial(probs.reshape(-1, self.classes), 1).reshape(probs.shape[:-1])
+        index = torch.multinomial(probs.reshape(-1, self.classes), 1, generator=generator).reshape(
+            probs.shape[:-1]
+        )
         return torch.cat([h, F.one_hot(index, self.classes).float().flatten(1)], -1)
 
     def loss(

@@ -7,12 +7,15 @@ held-out diagnostic written to ``diagnostic.json``::
 
     RUN/grounding/distance/                       D(z_t, z_g) (does not depend on the VLM)
     RUN/grounding/mapping-{vlm identity}/         Q(z | e) for one VLM
+
+(paths: :class:`~founder_gym.common.run_layout.WorldModelRun`). The baselines' own modules
+(WM-CLIP's reverse map, GenRL's connector) train with the same helpers in
+:mod:`founder_gym.methods`.
 """
 
 from __future__ import annotations
 
 import json
-import time
 from collections.abc import Callable
 from dataclasses import asdict
 from pathlib import Path
@@ -20,14 +23,23 @@ from typing import Any
 
 import numpy as np
 import torch
-from tqdm import tqdm
 
+from founder_gym.common.checkpoint_io import config_from_dict, load_weights, require_keys
 from founder_gym.common.errors import CheckpointError
+from founder_gym.common.run_layout import WorldModelRun
 from founder_gym.common.stats import spearman
+from founder_gym.common.training_loop import (
+    LoopSettings,
+    TrainingLoop,
+    gradient_step,
+    resume_config,
+)
 from founder_gym.common.training_state import (
-    load_training_state,
+    CHECKPOINT_DIR,
+    CONFIG_FILE,
+    WEIGHTS_FILE,
     read_run_config,
-    write_checkpoint,
+    read_state,
     write_run_config,
 )
 from founder_gym.data.dataset import OfflineDataset
@@ -37,27 +49,29 @@ from founder_gym.grounding.mapping import MappingFunction
 from founder_gym.grounding.states import EncodedStates, rows_of, split_rows
 from founder_gym.worldmodel.config import WorldModelConfig, model_config_from_dict
 
-GROUNDING_DIR = "grounding"
 
+def load_states(
+    run: str | Path, dataset: OfflineDataset | None = None
+) -> tuple[EncodedStates, OfflineDataset, WorldModelConfig]:
+    """The encoded states of the dataset a world-model run trained on.
 
-def distance_dir(run: str | Path, stoch_only: bool = False) -> Path:
-    return Path(run) / GROUNDING_DIR / ("distance-stoch" if stoch_only else "distance")
+    Args:
+        run: the world-model run.
+        dataset: that dataset, already open (checked against the run's record); default:
+            opened from the path the run recorded.
 
-
-def mapping_dir(run: str | Path, vlm_identity: str) -> Path:
-    return Path(run) / GROUNDING_DIR / f"mapping-{vlm_identity}"
-
-
-def reverse_dir(run: str | Path, vlm_identity: str) -> Path:
-    return Path(run) / GROUNDING_DIR / f"reverse-{vlm_identity}"
-
-
-def load_states(run: str | Path) -> tuple[EncodedStates, OfflineDataset, WorldModelConfig]:
-    """The encoded states of the dataset a world-model run trained on."""
+    Raises:
+        DatasetError: ``dataset`` is not the one the run trained on.
+        FileNotFoundError: the dataset is not encoded by the run.
+    """
     from founder_gym.worldmodel.encode import load_encoded
+    from founder_gym.worldmodel.trainer import check_same_dataset
 
     config = read_run_config(run)
-    dataset = OfflineDataset(config["dataset"]["root"])
+    if dataset is None:
+        dataset = OfflineDataset(config["dataset"]["root"])
+    else:
+        check_same_dataset(Path(run), config["dataset"], dataset)
     states = EncodedStates.from_episodes(load_encoded(run, dataset))
     return states, dataset, model_config_from_dict(config["model"])
 
@@ -72,55 +86,31 @@ def fit(
     desc: str,
     progress: bool = True,
 ) -> tuple[int, dict[str, float]]:
-    """A resumable Adam loop over ``batch_loss(step)``; returns (final step, last metrics).
+    """Adam over ``batch_loss(step)`` in the shared resumable loop; returns (final step,
+    last metrics). ``meta`` (with the config actually trained) becomes ``out/config.json``.
 
     Raises:
         FileExistsError: ``out`` holds a run and ``resume`` is not set.
         CheckpointError: ``resume`` without a checkpoint.
-        FloatingPointError: a non-finite loss (the last checkpoint is kept).
+        NonFiniteLossError: a non-finite loss (the last checkpoint is kept).
     """
-    steps, log_every, checkpoint_every = config.steps, config.log_every, config.checkpoint_every
     optimizer = torch.optim.Adam(module.parameters(), lr=config.lr)
-    step = 0
-    if resume:
-        step = int(load_training_state(out, module, optimizer)["step"])
-    elif (out / "checkpoint").exists():
-        raise FileExistsError(f"{out} already holds a trained module; pass --resume or remove it")
-    else:
-        write_run_config(out, meta)
-    from torch.utils.tensorboard import SummaryWriter
+    settings = LoopSettings(config.steps, config.log_every, config.checkpoint_every, desc, out.name)
+    loop = TrainingLoop(out, module, optimizer, settings, progress)
+    loop.restore() if resume else loop.fresh()
+    write_run_config(out, meta)
+    parameters = list(module.parameters())
 
-    writer = SummaryWriter(str(out / "tb"), purge_step=step)
-    last: dict[str, float] = {}
-    start, t0 = step, time.perf_counter()
-    bar = tqdm(total=steps, initial=step, desc=desc, disable=not progress)
-    while step < steps:
-        module.train()
+    def step_fn(step: int) -> dict[str, torch.Tensor]:
         loss, metrics = batch_loss(step)
-        if not torch.isfinite(loss):
-            raise FloatingPointError(
-                f"{desc}: loss is {float(loss)} at step {step}; the last checkpoint is kept"
-            )
-        optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        torch.nn.utils.clip_grad_norm_(module.parameters(), 100.0)
-        optimizer.step()
-        step += 1
-        bar.update(1)
-        if step % log_every == 0 or step == steps:
-            last = {k: float(v) for k, v in metrics.items()}
-            last["steps_per_s"] = (step - start) / max(time.perf_counter() - t0, 1e-9)
-            for name, value in last.items():
-                writer.add_scalar(f"{out.name}/{name}", value, step)
-            bar.set_postfix(loss=f"{float(loss.detach()):.3f}")
-        if step % checkpoint_every == 0 or step == steps:
-            write_checkpoint(out, module, optimizer, {"step": step})
-    bar.close()
-    writer.close()
-    return step, last
+        norm = gradient_step(loss, parameters, optimizer, config.grad_clip, desc, step)
+        return {"loss": loss.detach(), **metrics, "grad_norm": norm}
+
+    result = loop.run(step_fn)
+    return result.step, result.last
 
 
-def _rows(
+def split_train_held(
     states: EncodedStates, holdout_every: int, min_step: int
 ) -> tuple[torch.Tensor, torch.Tensor, np.ndarray, np.ndarray]:
     train_eps, held_eps = split_rows(states, holdout_every)
@@ -135,18 +125,22 @@ def _rows(
 
 
 def stage_config(out: Path, resume: bool, config: Any, cls: type) -> Any:
-    """A stage's config: the one its checkpoint was trained with when resuming, else
-    ``config`` (default ``cls()``)."""
-    return cls(**read_run_config(out)["config"]) if resume else (config or cls())
+    """A stage's config: when resuming, the one its checkpoint was trained with and the step
+    budget of ``config`` (say so when it differs); else ``config`` (default ``cls()``)."""
+    if not resume:
+        return config or cls()
+    source = out / CONFIG_FILE
+    stored = config_from_dict(cls, read_run_config(out).get("config"), source)
+    return resume_config(stored, config, f"{out.name} ({out})")
 
 
-def _paired(
-    run: str | Path, vlm_identity: str
+def paired_states(
+    run: str | Path, vlm_identity: str, dataset: OfflineDataset | None = None
 ) -> tuple[EncodedStates, torch.Tensor, int, WorldModelConfig]:
     """Encoded states, the flat ``(R, E)`` clip embeddings of the same rows, clip length."""
     from founder_gym.vlm.embed import MANIFEST, cache_dir, load_embeddings
 
-    states, dataset, wm = load_states(run)
+    states, dataset, wm = load_states(run, dataset)
     embed = torch.cat(load_embeddings(dataset.root, vlm_identity))
     manifest = json.loads((cache_dir(dataset.root, vlm_identity) / MANIFEST).read_text())
     if len(embed) != len(states):
@@ -156,79 +150,29 @@ def _paired(
     return states, embed, int(manifest["frames"]), wm
 
 
-def train_reverse(
-    run: str | Path,
-    vlm_identity: str,
-    config: MappingConfig | None = None,
-    resume: bool = False,
-    progress: bool = True,
-) -> dict[str, Any]:
-    """Train WM-CLIP's reverse map R(z) -> e (MSE). Returns the held-out mean cosine."""
-    from founder_gym.grounding.reverse import ReverseMap
-
-    out = reverse_dir(run, vlm_identity)
-    config = stage_config(out, resume, config, MappingConfig)
-    states, embed, frames, _ = _paired(run, vlm_identity)
-    train_rows, held_rows, _, _ = _rows(states, config.holdout_every, frames - 1)
-    torch.manual_seed(config.seed)
-    module = ReverseMap(states.feat_size, embed.shape[1], config)
-
-    def batch_loss(index: int) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
-        rng = np.random.default_rng((config.seed, index))
-        gen = torch.Generator().manual_seed(int(rng.integers(2**31)))
-        rows = train_rows[torch.from_numpy(rng.integers(0, len(train_rows), config.batch_size))]
-        return module.loss(states.features(rows, generator=gen), embed[rows])
-
-    meta = {
-        "kind": "reverse",
-        "vlm": vlm_identity,
-        "embed_dim": int(embed.shape[1]),
-        "feat_size": states.feat_size,
-        "config": asdict(config),
-    }
-    fit(module, batch_loss, out, meta, config, resume, "reverse map", progress)
-    with torch.no_grad():
-        module.eval()
-        pick = held_rows[:4096]
-        _, metrics = module.loss(states.features(pick, sample=False), embed[pick])
-    result = {"pairs": len(pick), "held_out_cosine": float(metrics["cosine"])}
-    (out / "diagnostic.json").write_text(json.dumps(result, indent=2))
-    return result
-
-
 def load_trained(
-    out: Path, build: Callable[[dict[str, Any]], torch.nn.Module], missing: str
+    out: Path,
+    build: Callable[[dict[str, Any], Any], torch.nn.Module],
+    missing: str,
+    config_cls: type,
+    keys: tuple[str, ...] = (),
 ) -> Any:
-    """Rebuild a trained module from ``out/config.json`` with ``build`` and load its weights.
+    """Rebuild a trained module with ``build(meta, config)`` from ``out/config.json`` (its
+    ``config`` read as ``config_cls``; ``keys`` must be present) and load its weights.
 
     Raises:
-        CheckpointError: ``missing`` (what to run) when the config or checkpoint is absent.
+        CheckpointError: ``missing`` (what to run) when the config or checkpoint is absent;
+            the file and the key when the config or the weights do not fit the module.
     """
-    from safetensors.torch import load_file
-
-    from founder_gym.common.training_state import CHECKPOINT_DIR, WEIGHTS_FILE, read_state
-
     try:
         meta = read_run_config(out)
         read_state(out)
     except CheckpointError as error:
         raise CheckpointError(missing) from error
-    module = build(meta)
-    module.load_state_dict(load_file(str(out / CHECKPOINT_DIR / WEIGHTS_FILE)))
-    return module.eval()
-
-
-def load_reverse(run: str | Path, vlm_identity: str) -> Any:
-    """The trained WM-CLIP reverse map of a run for a VLM (raises CheckpointError)."""
-    from founder_gym.grounding.reverse import ReverseMap
-
-    return load_trained(
-        reverse_dir(run, vlm_identity),
-        lambda m: ReverseMap(
-            int(m["feat_size"]), int(m["embed_dim"]), MappingConfig(**m["config"])
-        ),
-        f"no WM-CLIP reverse map for {vlm_identity} in {run}",
-    )
+    source = out / CONFIG_FILE
+    require_keys(meta, ("config", *keys), source)
+    module = build(meta, config_from_dict(config_cls, meta["config"], source))
+    return load_weights(module, out / CHECKPOINT_DIR / WEIGHTS_FILE).eval()
 
 
 def train_mapping(
@@ -237,13 +181,15 @@ def train_mapping(
     config: MappingConfig | None = None,
     resume: bool = False,
     progress: bool = True,
+    dataset: OfflineDataset | None = None,
 ) -> dict[str, Any]:
     """Train Q(z | e) on the run's encoded states paired with the dataset's cached clip
-    embeddings of ``vlm_identity``. Returns the held-out diagnostic."""
-    out = mapping_dir(run, vlm_identity)
+    embeddings of ``vlm_identity`` (``dataset``: the run's, already open). Returns the
+    held-out diagnostic."""
+    out = WorldModelRun(run).mapping(vlm_identity)
     config = stage_config(out, resume, config, MappingConfig)
-    states, embed, frames, wm = _paired(run, vlm_identity)
-    train_rows, held_rows, _, _ = _rows(states, config.holdout_every, frames - 1)
+    states, embed, frames, wm = paired_states(run, vlm_identity, dataset)
+    train_rows, held_rows, _, _ = split_train_held(states, config.holdout_every, frames - 1)
     torch.manual_seed(config.seed)
     module = MappingFunction(embed.shape[1], wm, config)
 
@@ -295,13 +241,15 @@ def train_distance(
     config: DistanceConfig | None = None,
     resume: bool = False,
     progress: bool = True,
+    dataset: OfflineDataset | None = None,
 ) -> dict[str, Any]:
-    """Train D(z_t, z_g) on the run's encoded states. Returns the held-out diagnostic."""
+    """Train D(z_t, z_g) on the run's encoded states (``dataset``: the run's, already
+    open). Returns the held-out diagnostic."""
     config = config or DistanceConfig()
-    out = distance_dir(run, config.stoch_only)
+    out = WorldModelRun(run).distance(config.stoch_only)
     config = stage_config(out, resume, config, DistanceConfig)
-    states, _, _ = load_states(run)
-    _, _, train_eps, held_eps = _rows(states, config.holdout_every, 0)
+    states, _, _ = load_states(run, dataset)
+    _, _, train_eps, held_eps = split_train_held(states, config.holdout_every, 0)
     sampler = PairSampler(states, train_eps, config)
     torch.manual_seed(config.seed)
     feat_size = states.feat_size - (states.deter.shape[1] if config.stoch_only else 0)
@@ -345,16 +293,20 @@ def load_mapping(run: str | Path, vlm_identity: str) -> MappingFunction:
     """The trained mapping function of a run for a VLM (raises CheckpointError)."""
     wm = model_config_from_dict(read_run_config(run)["model"])
     return load_trained(
-        mapping_dir(run, vlm_identity),
-        lambda m: MappingFunction(int(m["embed_dim"]), wm, MappingConfig(**m["config"])),
+        WorldModelRun(run).mapping(vlm_identity),
+        lambda m, c: MappingFunction(int(m["embed_dim"]), wm, c),
         f"no mapping function for {vlm_identity} in {run}; run `founder-gym pretrain mapping {run}`",
+        MappingConfig,
+        ("embed_dim",),
     )
 
 
 def load_distance(run: str | Path, stoch_only: bool = False) -> TemporalDistance:
     """The trained temporal-distance predictor of a run (raises CheckpointError)."""
     return load_trained(
-        distance_dir(run, stoch_only),
-        lambda m: TemporalDistance(int(m["feat_size"]), DistanceConfig(**m["config"])),
+        WorldModelRun(run).distance(stoch_only),
+        lambda m, c: TemporalDistance(int(m["feat_size"]), c),
         f"no distance predictor in {run}; run `founder-gym pretrain distance {run}`",
+        DistanceConfig,
+        ("feat_size",),
     )

@@ -10,12 +10,17 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import torch
 import torch.nn.functional as F
-from safetensors.torch import load_file, save_file
+from safetensors.torch import save_file
 from torch import nn
 from tqdm import trange
+
+from founder_gym.common.checkpoint_io import load_weights
+from founder_gym.common.errors import CheckpointError
+from founder_gym.common.presets import choose
 
 
 @dataclass(frozen=True)
@@ -35,6 +40,18 @@ class AlignerConfig:
     steps: int = 2000
     batch_size: int = 256
     lr: float = 1e-3
+
+
+PRESETS: dict[str, AlignerConfig] = {
+    "tiny": AlignerConfig(steps=300),
+    "small": AlignerConfig(steps=2000),
+    "paper": AlignerConfig(steps=10_000),
+}
+
+
+def preset(name: str, **overrides: Any) -> AlignerConfig:
+    """The aligner config of preset ``name`` with fields replaced (raises ValueError)."""
+    return choose(PRESETS, name, "aligner", **overrides)
 
 
 class Aligner(nn.Module):
@@ -128,6 +145,7 @@ def load_aligner(path: str | Path, vlm_identity: str, hidden_ratio: float = 0.5)
         meta = f.metadata() or {}
     if meta.get("vlm") != vlm_identity:
         raise ValueError(f"{path}: aligner of VLM {meta.get('vlm')!r}, not {vlm_identity!r}")
+    if not str(meta.get("dim", "")).isdigit():
+        raise CheckpointError(f"{path}: metadata 'dim' must be an integer, got {meta.get('dim')!r}")
     model = Aligner(int(meta["dim"]), hidden_ratio)
-    model.load_state_dict(load_file(str(path)))
-    return model.eval()
+    return load_weights(model, path).eval()

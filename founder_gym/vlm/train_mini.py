@@ -10,6 +10,7 @@ of each other, so paraphrases are never negatives.
 from __future__ import annotations
 
 import json
+import logging
 import math
 import shutil
 from collections.abc import Sequence
@@ -19,13 +20,13 @@ from pathlib import Path
 import numpy as np
 import torch
 import torch.nn.functional as F
-from tqdm import trange
 
-from founder_gym.common.training_state import load_training_state, write_checkpoint
+from founder_gym.common.training_loop import LoopSettings, TrainingLoop, gradient_step
 from founder_gym.data.dataset import OfflineDataset
 from founder_gym.vlm.captions import caption_clip, caption_meaning
 from founder_gym.vlm.mini import MiniConfig, MiniVLMModel, load_minilm, minilm_sentences, save_mini
 
+log = logging.getLogger("founder_gym")
 MAX_LOGIT_SCALE = 100.0
 STATE_CACHE_EPISODES = 4096
 SENTENCE_CACHE = 200_000
@@ -63,6 +64,8 @@ class MiniTrainConfig:
         domains_per_batch: datasets each batch is drawn from (None: all).
         checkpoint_every: steps between resumable checkpoints.
         log_every: steps between TensorBoard scalars.
+        grad_clip: bound of the global gradient norm (None: no clipping, as the shipped
+            weights were trained).
     """
 
     steps: int = 3000
@@ -74,6 +77,7 @@ class MiniTrainConfig:
     domains_per_batch: int | None = 2
     checkpoint_every: int = 250
     log_every: int = 10
+    grad_clip: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("steps", "batch_size", "lr", "holdout_every", "checkpoint_every", "log_every"):
@@ -175,6 +179,31 @@ def checkpoint_dir(out: str | Path) -> Path:
     return out.with_name(out.name + ".train")
 
 
+def _check_recipe(run: Path, saved: dict, recipe: dict) -> None:
+    """Resume only the same datasets, model and recipe (a new step budget is allowed: the
+    cosine schedule then ends at the new budget, and a warning says so)."""
+
+    def without_steps(r: dict) -> dict:
+        r = json.loads(json.dumps(r))
+        old = r["train"].pop("steps")
+        return {**r, "steps": old}
+
+    old, new = without_steps(saved), without_steps(recipe)
+    if {**old, "steps": 0} != {**new, "steps": 0}:
+        raise ValueError(
+            f"{run} was trained with {saved}, not {recipe}; resume with the same "
+            "datasets and recipe or remove the folder"
+        )
+    if old["steps"] != new["steps"]:
+        log.warning(
+            "mini VLM %s: step budget %d -> %d (the new budget is honoured; the cosine "
+            "learning-rate schedule now ends there)",
+            run,
+            old["steps"],
+            new["steps"],
+        )
+
+
 def _cosine_lr(config: MiniTrainConfig, step: int) -> float:
     return 0.5 * config.lr * (1.0 + math.cos(math.pi * step / config.steps))
 
@@ -219,26 +248,32 @@ def train_mini(
         lr=config.lr,
         weight_decay=config.weight_decay,
     )
-    step = 0
+    settings = LoopSettings(
+        config.steps,
+        config.log_every,
+        config.checkpoint_every,
+        "train mini VLM",
+        "mini_vlm",
+        postfix=("loss", "temperature"),
+    )
+    loop = TrainingLoop(
+        run,
+        model,
+        optimizer,
+        settings,
+        progress,
+        lr_schedule=lambda step: _cosine_lr(config, step),
+        extra_state=lambda: {"recipe": recipe, "sampler_rng": clips.rng.bit_generator.state},
+    )
     if resume:
-        state = load_training_state(run, model, optimizer)
-        saved = json.loads(json.dumps(state["recipe"]))
-        if saved != json.loads(json.dumps(recipe)):
-            raise ValueError(
-                f"{run} was trained with {saved}, not {recipe}; resume with the same "
-                "datasets and recipe or remove the folder"
-            )
-        step = int(state["step"])
+        state = loop.restore()
+        _check_recipe(run, state["recipe"], recipe)
         clips.rng.bit_generator.state = state["sampler_rng"]
-    elif (run / "checkpoint").exists():
-        raise FileExistsError(f"{run} holds an unfinished training; pass --resume or remove it")
-    from torch.utils.tensorboard import SummaryWriter
+    else:
+        loop.fresh()
+    parameters = [p for p in model.parameters() if p.requires_grad]
 
-    writer = SummaryWriter(str(run / "tb"), purge_step=step)
-    bar = trange(step, config.steps, desc="train mini VLM", disable=not progress)
-    for step in bar:
-        for group in optimizer.param_groups:
-            group["lr"] = _cosine_lr(config, step)
+    def step_fn(step: int) -> dict[str, torch.Tensor]:
         frames, captions = clips.sample(config.batch_size, config.domains_per_batch)
         sentences = sentences_of(captions)
         # fp32: bf16 autocast makes these small convolutions 6-20x slower on CPU (measured).
@@ -246,25 +281,10 @@ def train_mini(
         text = model.embed_sentence(sentences)
         scale = model.log_inv_temperature.exp().clamp(max=MAX_LOGIT_SCALE)
         loss = contrastive_loss(video, text, clips.meanings, scale)
-        if not torch.isfinite(loss):
-            raise FloatingPointError(
-                f"mini VLM loss is {float(loss)} at step {step}; the last checkpoint is kept"
-            )
-        optimizer.zero_grad()
-        loss.backward()
-        optimizer.step()
-        bar.set_postfix(loss=f"{loss.item():.3f}", temp=f"{1 / scale.item():.3f}")
-        if (step + 1) % config.log_every == 0:
-            writer.add_scalar("mini_vlm/loss", loss.item(), step + 1)
-            writer.add_scalar("mini_vlm/temperature", 1 / scale.item(), step + 1)
-        if (step + 1) % config.checkpoint_every == 0 and step + 1 < config.steps:
-            state = {
-                "step": step + 1,
-                "recipe": recipe,
-                "sampler_rng": clips.rng.bit_generator.state,
-            }
-            write_checkpoint(run, model, optimizer, state)
-    writer.close()
+        gradient_step(loss, parameters, optimizer, config.grad_clip, "mini VLM", step)
+        return {"loss": loss.detach(), "temperature": 1 / scale.detach()}
+
+    loop.run(step_fn)
     domains = sorted({d.domain for d in datasets})
     path = save_mini(model.eval(), out, {"domains": ",".join(domains), "steps": str(config.steps)})
     shutil.rmtree(run / "checkpoint", ignore_errors=True)

@@ -11,6 +11,8 @@ import json
 from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any
 
+from founder_gym.common.presets import choose
+
 PRECISIONS = ("fp32", "bf16")
 IMAGE_LOSSES = ("mse", "symlog")
 
@@ -194,9 +196,7 @@ def preset(name: str, image_size: int | None = None, **train_overrides: Any) -> 
     Raises:
         ValueError: unknown preset or a bad override value.
     """
-    if name not in PRESETS:
-        raise ValueError(f"unknown world-model preset {name!r}; known: {', '.join(PRESETS)}")
-    chosen = PRESETS[name]
+    chosen = choose(PRESETS, name, "world-model")
     model = chosen.model if image_size is None else replace(chosen.model, image_size=image_size)
     known = {f.name for f in fields(TrainConfig)}
     unknown = set(train_overrides) - known

@@ -22,19 +22,19 @@ import torch
 from safetensors.torch import load_file, save_file
 from tqdm import tqdm
 
+from founder_gym.common.run_layout import WorldModelRun
 from founder_gym.data.dataset import OfflineDataset
 from founder_gym.data.storage import atomic_write_json
 from founder_gym.worldmodel.checkpoint import load_world_model, read_run_config, weights_hash
 from founder_gym.worldmodel.rssm import State
 
-ENCODED_DIR = "encoded"
 MANIFEST = "manifest.json"
 ENCODE_BATCH = 32
 
 
 def encoded_dir(run: str | Path, dataset: OfflineDataset) -> Path:
     """Where a run's encodings of ``dataset`` live."""
-    return Path(run) / ENCODED_DIR / dataset.root.resolve().name
+    return WorldModelRun(Path(run)).encoded(dataset.root)
 
 
 @torch.no_grad()
@@ -80,6 +80,7 @@ def encode_episode(
     return encode_episodes(model, dataset, [index], chunk)[0]
 
 
+@torch.no_grad()
 def encode_dataset(
     run: str | Path,
     dataset: OfflineDataset | str | Path,
@@ -87,7 +88,8 @@ def encode_dataset(
     batch: int = ENCODE_BATCH,
 ) -> tuple[Path, int]:
     """Encode every episode of ``dataset`` that is missing or outdated, ``batch`` episodes
-    of one length at a time.
+    of one length at a time. Gradients are off inside; the caller's grad mode comes back on
+    return and on errors alike.
 
     Returns:
         The output directory and the number of episodes encoded by this call.
@@ -100,7 +102,6 @@ def encode_dataset(
     model = load_world_model(run)
     config = read_run_config(run)
     data.check_compatible(config["dataset"]["domain"], model.config.image_size, model.action_dim)
-    torch.set_grad_enabled(False)
     weights = weights_hash(run)
     out = encoded_dir(run, data)
     out.mkdir(parents=True, exist_ok=True)
@@ -128,7 +129,6 @@ def encode_dataset(
             {"weights": weights, "dataset": str(data.root.resolve()), "episodes": episodes},
         )
     bar.close()
-    torch.set_grad_enabled(True)
     return out, len(todo)
 
 

@@ -8,7 +8,8 @@ A state ``z_t = (h_t, s_t)``: ``h_t`` the deterministic GRU state ``(..., deter)
   (not GenRL), so ``z_t`` carries history.
 
 Probabilities mix in ``unimix`` of the uniform distribution; samples are one-hot with
-straight-through gradients.
+straight-through gradients. The sampling steps take an optional ``torch.Generator`` (on the
+tensors' device); without one they draw from torch's global RNG.
 """
 
 from __future__ import annotations
@@ -129,23 +130,35 @@ class RSSM(nn.Module):
             probs = (1 - c.unimix) * probs + c.unimix / c.classes
         return probs.log()
 
-    def _sample(self, logits: torch.Tensor, sample: bool) -> torch.Tensor:
+    def _sample(
+        self, logits: torch.Tensor, sample: bool, generator: torch.Generator | None = None
+    ) -> torch.Tensor:
+        """Flat one-hot ``(..., stoch * classes)`` of ``(..., stoch, classes)`` log-probabilities:
+        a sample drawn with ``generator`` (the global RNG when None) or, without ``sample``,
+        the mode; straight-through gradients either way."""
         probs = logits.exp()
         if sample:
             flat = probs.reshape(-1, probs.shape[-1])
-            index = torch.multinomial(flat, 1).reshape(probs.shape[:-1])
+            index = torch.multinomial(flat, 1, generator=generator).reshape(probs.shape[:-1])
         else:
             index = probs.argmax(-1)
         onehot = F.one_hot(index, probs.shape[-1]).to(probs.dtype)
         onehot = onehot + probs - probs.detach()  # straight-through
         return onehot.reshape(*onehot.shape[:-2], -1)
 
-    def img_step(self, prev: State, action: torch.Tensor, sample: bool = True) -> State:
-        """Prior step: ``(B,)`` state and ``(B, A)`` action -> the next ``(B,)`` prior state."""
+    def img_step(
+        self,
+        prev: State,
+        action: torch.Tensor,
+        sample: bool = True,
+        generator: torch.Generator | None = None,
+    ) -> State:
+        """Prior step: ``(B,)`` state and ``(B, A)`` action -> the next ``(B,)`` prior state,
+        its sample drawn with ``generator`` (the global RNG when None)."""
         x = self.img_in(torch.cat([prev.stoch, action], -1))
         deter = self.gru(x, prev.deter)
         logits = self._logits(self.prior_out(deter))
-        return State(deter, self._sample(logits, sample), logits)
+        return State(deter, self._sample(logits, sample, generator), logits)
 
     def obs_step(
         self,
@@ -154,10 +167,12 @@ class RSSM(nn.Module):
         embed: torch.Tensor,
         is_first: torch.Tensor,
         sample: bool = True,
+        generator: torch.Generator | None = None,
     ) -> tuple[State, State]:
         """Posterior step. ``action`` ``(B, A)`` is ``a_{t-1}``, ``embed`` ``(B, E)``,
-        ``is_first`` bool ``(B,)`` resets the state and action first. Returns (posterior,
-        prior) at ``t``."""
+        ``is_first`` bool ``(B,)`` resets the state and action first; the prior's and then
+        the posterior's samples are drawn with ``generator`` (the global RNG when None).
+        Returns (posterior, prior) at ``t``."""
         keep = (~is_first).float().unsqueeze(-1)
         init = self.initial(len(is_first), embed.device)
         prev = State(
@@ -165,9 +180,9 @@ class RSSM(nn.Module):
             prev.stoch * keep + init.stoch * (1 - keep),
             prev.logits,
         )
-        prior = self.img_step(prev, action * keep, sample)
+        prior = self.img_step(prev, action * keep, sample, generator)
         logits = self._logits(self.post_out(torch.cat([prior.deter, embed], -1)))
-        post = State(prior.deter, self._sample(logits, sample), logits)
+        post = State(prior.deter, self._sample(logits, sample, generator), logits)
         return post, prior
 
     def observe(
@@ -177,22 +192,33 @@ class RSSM(nn.Module):
         is_first: torch.Tensor,
         start: State | None = None,
         sample: bool = True,
+        generator: torch.Generator | None = None,
     ) -> tuple[State, State]:
         """Scan the posterior over ``(B, T, E)`` embeddings, ``(B, T, A)`` actions (``a_{t-1}``
-        at ``t``) and ``(B, T)`` ``is_first``. Returns (posterior, prior) states ``(B, T)``."""
+        at ``t``) and ``(B, T)`` ``is_first``, sampling with ``generator`` (the global RNG when
+        None). Returns (posterior, prior) states ``(B, T)``."""
         state = start if start is not None else self.initial(embed.shape[0], embed.device)
         posts, priors = [], []
         for t in range(embed.shape[1]):
-            state, prior = self.obs_step(state, actions[:, t], embed[:, t], is_first[:, t], sample)
+            state, prior = self.obs_step(
+                state, actions[:, t], embed[:, t], is_first[:, t], sample, generator
+            )
             posts.append(state)
             priors.append(prior)
         return State.stack(posts), State.stack(priors)
 
-    def imagine_actions(self, start: State, actions: torch.Tensor, sample: bool = True) -> State:
-        """Prior states ``(B, H)`` after taking ``(B, H, A)`` actions from ``(B,)`` ``start``."""
+    def imagine_actions(
+        self,
+        start: State,
+        actions: torch.Tensor,
+        sample: bool = True,
+        generator: torch.Generator | None = None,
+    ) -> State:
+        """Prior states ``(B, H)`` after taking ``(B, H, A)`` actions from ``(B,)`` ``start``,
+        sampling with ``generator`` (the global RNG when None)."""
         state, states = start, []
         for t in range(actions.shape[1]):
-            state = self.img_step(state, actions[:, t], sample)
+            state = self.img_step(state, actions[:, t], sample, generator)
             states.append(state)
         return State.stack(states)
 

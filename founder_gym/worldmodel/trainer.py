@@ -9,21 +9,23 @@ and evaluations run under a forked RNG and never disturb training.
 from __future__ import annotations
 
 import json
-import time
+import logging
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
-from tqdm import tqdm
 
-from founder_gym.common.errors import NonFiniteLossError
+from founder_gym.common.training_loop import (
+    LoopSettings,
+    TrainingLoop,
+    check_finite,
+    gradient_step,
+)
 from founder_gym.common.training_state import (
     CONFIG_FILE,
-    load_training_state,
     read_state,
-    write_checkpoint,
     write_run_config,
 )
 from founder_gym.data.dataset import OfflineDataset
@@ -39,6 +41,7 @@ from founder_gym.worldmodel.config import (
 from founder_gym.worldmodel.evaluate import Quality, evaluate, openloop_video, split_episodes
 from founder_gym.worldmodel.model import LOSS_TERMS, WorldModel
 
+log = logging.getLogger("founder_gym")
 HOLDOUT_EVERY = 10  # every 10th episode is held out for evaluation
 
 
@@ -66,23 +69,15 @@ def dataset_summary(dataset: OfflineDataset) -> dict[str, Any]:
     }
 
 
-def _check_same_dataset(run: Path, recorded: dict[str, Any], dataset: OfflineDataset) -> None:
+def check_same_dataset(run: Path, recorded: dict[str, Any], dataset: OfflineDataset) -> None:
+    """Raise :class:`DatasetError` naming both datasets when ``dataset`` is not the one
+    ``run`` recorded (its summary, :func:`dataset_summary`)."""
     now = dataset_summary(dataset)
     for key in ("domain", "episodes", "total_steps", "image_size", "action_dim"):
         if recorded.get(key) != now[key]:
             raise DatasetError(
                 f"{run / CONFIG_FILE}: the run trained on a dataset with {key}={recorded.get(key)!r}, "
                 f"{dataset.root} has {key}={now[key]!r}"
-            )
-
-
-def _check_finite(metrics: dict[str, torch.Tensor], total: torch.Tensor, step: int) -> None:
-    for name in (*LOSS_TERMS, "total"):
-        value = total if name == "total" else metrics.get(name)
-        if value is not None and not torch.isfinite(value).all():
-            raise NonFiniteLossError(
-                f"world-model loss term {name!r} is {float(value)} at step {step}; "
-                "the last good checkpoint is kept"
             )
 
 
@@ -120,7 +115,7 @@ def train_world_model(
     run = Path(run)
     if resume:
         recorded = read_run_config(run)
-        _check_same_dataset(run, recorded["dataset"], data)
+        check_same_dataset(run, recorded["dataset"], data)
         model_config = model_config_from_dict(recorded["model"])
         train_config = train_config_from_dict(recorded["train"])
         read_state(run)
@@ -138,6 +133,13 @@ def train_world_model(
                 f"image_size is {model_config.image_size}"
             )
     total_steps = steps if steps is not None else train_config.steps
+    if resume and total_steps != train_config.steps:
+        log.warning(
+            "world model %s: step budget %d -> %d (the new budget is honoured)",
+            run,
+            train_config.steps,
+            total_steps,
+        )
     if total_steps < 1:
         raise ValueError(f"steps must be >= 1, got {total_steps}")
 
@@ -146,21 +148,26 @@ def train_world_model(
     if train_config.channels_last:
         model.set_channels_last(True)
     optimizer = torch.optim.Adam(model.parameters(), lr=train_config.lr, eps=train_config.eps)
-    step = 0
+    settings = LoopSettings(
+        total_steps,
+        train_config.log_every,
+        train_config.checkpoint_every,
+        f"world model {run.name}",
+        "wm",
+        postfix=("total", "image_mse"),
+    )
+    loop = TrainingLoop(run, model, optimizer, settings, progress)
     if resume:
-        step = int(load_training_state(run, model, optimizer)["step"])
+        loop.restore()
     else:
         write_run_config(
             run,
             run_config_payload(model_config, train_config, data.action_dim, dataset_summary(data)),
         )
+    step = start_step = loop.step
     train_eps, held_eps = split_episodes(len(data), HOLDOUT_EVERY)
     eval_eps = held_eps if len(held_eps) else train_eps
     loss_fn = torch.compile(model.loss) if train_config.compile else model.loss
-
-    from torch.utils.tensorboard import SummaryWriter
-
-    writer = SummaryWriter(str(run / "tb"), purge_step=step)
     sampler = SequenceSampler(
         data,
         train_config.batch_size,
@@ -170,58 +177,45 @@ def train_world_model(
         start_batch=step,
         episodes=train_eps,
     )
-    start_step, start_time = step, time.perf_counter()
-    last: dict[str, float] = {}
-    bar = tqdm(
-        total=total_steps, initial=step, desc=f"world model {run.name}", disable=not progress
-    )
+
+    def step_fn(index: int) -> dict[str, torch.Tensor]:
+        batch = {k: v.to(device) for k, v in sampler.sample().items()}
+        total, metrics, _ = loss_fn(batch)
+        check_finite({k: metrics[k] for k in LOSS_TERMS if k in metrics}, settings.desc, index)
+        norm = gradient_step(
+            total, list(model.parameters()), optimizer, train_config.grad_clip, "world-model", index
+        )
+        return {**metrics, "total": total.detach(), "grad_norm": norm}
+
+    def on_step(index: int) -> None:
+        if train_config.video_every and index % train_config.video_every == 0:
+            _write_video(model, data, eval_eps, train_config, run, index)
+
     try:
-        while step < total_steps:
-            batch = {k: v.to(device) for k, v in sampler.sample().items()}
-            model.train()
-            total, metrics, _ = loss_fn(batch)
-            _check_finite(metrics, total, step)
-            optimizer.zero_grad(set_to_none=True)
-            total.backward()
-            grad_norm = torch.nn.utils.clip_grad_norm_(model.parameters(), train_config.grad_clip)
-            if not torch.isfinite(grad_norm):
-                raise NonFiniteLossError(
-                    f"world-model gradient norm is {float(grad_norm)} at step {step}; "
-                    "the last good checkpoint is kept"
-                )
-            optimizer.step()
-            step += 1
-            bar.update(1)
-            if step % train_config.log_every == 0 or step == total_steps:
-                elapsed = time.perf_counter() - start_time
-                last = {k: float(v) for k, v in metrics.items()}
-                last.update(total=float(total.detach()), grad_norm=float(grad_norm))
-                last["steps_per_s"] = (step - start_step) / max(elapsed, 1e-9)
-                for name, value in last.items():
-                    writer.add_scalar(f"wm/{name}", value, step)
-                bar.set_postfix(loss=f"{last['total']:.1f}", mse=f"{last['image_mse']:.4f}")
-            if train_config.video_every and step % train_config.video_every == 0:
-                _write_video(model, data, eval_eps, train_config, run, step, writer)
-            if step % train_config.checkpoint_every == 0 or step == total_steps:
-                write_checkpoint(run, model, optimizer, {"step": step})
+        result = loop.run(step_fn, on_step)
     finally:
-        bar.close()
         sampler.close()
+    step, last = result.step, result.last
     quality = None
     if evaluate_at_end and step > start_step:
         model.eval()
-        _write_video(model, data, eval_eps, train_config, run, step, writer)
+        _write_video(model, data, eval_eps, train_config, run, step)
         quality = evaluate(
             model, data, eval_eps, train_config.context, train_config.openloop_horizon
         )
+        _log_quality(run, step, quality)
+    return TrainResult(run, step, step - start_step, result.seconds, last, quality)
+
+
+def _log_quality(run: Path, step: int, quality: Quality) -> None:
+    """``RUN/eval.json`` and the ``eval/`` TensorBoard scalars of the held-out quality."""
+    from torch.utils.tensorboard import SummaryWriter
+
+    with SummaryWriter(str(run / "tb")) as writer:
         for name, value in quality.as_dict().items():
             if isinstance(value, float):
                 writer.add_scalar(f"eval/{name}", value, step)
-        (run / "eval.json").write_text(json.dumps({"step": step, **quality.as_dict()}, indent=2))
-    writer.close()
-    return TrainResult(
-        run, step, step - start_step, time.perf_counter() - start_time, last, quality
-    )
+    (run / "eval.json").write_text(json.dumps({"step": step, **quality.as_dict()}, indent=2))
 
 
 def _write_video(
@@ -231,7 +225,6 @@ def _write_video(
     config: TrainConfig,
     run: Path,
     step: int,
-    writer: Any,
 ) -> None:
     from founder_gym.common.media import write_gif
 
@@ -244,4 +237,3 @@ def _write_video(
     video = openloop_video(model, sampler.sample(), config.context, config.openloop_horizon)
     model.train(was_training)
     write_gif(run / "videos" / f"openloop_{step:07d}.gif", video, fps=5)
-    writer.add_scalar("wm/video_written", 1.0, step)

@@ -10,6 +10,11 @@ from rich.console import Console
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
     """Register the dataset commands on the ``founder-gym`` parser."""
+    _add_collect(sub)
+    _add_dataset(sub)
+
+
+def _add_collect(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("collect", help="collect a reward-free offline dataset")
     p.add_argument("domain", help="cheetah, walker, quadruped, stickman, kitchen, crafter, reach")
     p.add_argument("--policy", choices=("random", "explore", "expert"), default="random")
@@ -24,6 +29,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(func=_collect)
 
+
+def _add_dataset(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("dataset", help="inspect or import datasets")
     dsub = p.add_subparsers(dest="dataset_command", required=True)
     q = dsub.add_parser("info", help="episodes, steps, sources, action statistics, disk size")

@@ -1,4 +1,5 @@
-"""CLI commands of the VLM stage: ``embed`` and ``vlm train|align``."""
+"""CLI commands of the VLM stage: ``embed`` and ``vlm train|eval|align``, and the VLM
+arguments (``--vlm``, ``--model``, ``--config``, ``--offline``) other stages take."""
 
 from __future__ import annotations
 
@@ -9,7 +10,8 @@ from typing import Any
 from rich.console import Console
 
 
-def _vlm_arguments(p: argparse.ArgumentParser) -> None:
+def add_vlm_arguments(p: argparse.ArgumentParser) -> None:
+    """Add the arguments that name a VLM: ``--vlm``, ``--model``, ``--config``, ``--offline``."""
     p.add_argument("--vlm", default="mini", help="mini (default), xclip, clip or internvideo2")
     p.add_argument(
         "--model",
@@ -39,11 +41,17 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     """Register the VLM commands on the ``founder-gym`` parser."""
     p = sub.add_parser("embed", help="embed every step's 8-frame clip of a dataset (cached)")
     p.add_argument("dataset")
-    _vlm_arguments(p)
+    add_vlm_arguments(p)
     p.set_defaults(func=_embed)
 
     p = sub.add_parser("vlm", help="train the embedded mini VLM or an aligner")
     vsub = p.add_subparsers(dest="vlm_command", required=True)
+    _add_train(vsub)
+    _add_eval(vsub)
+    _add_align(vsub)
+
+
+def _add_train(vsub: argparse._SubParsersAction) -> None:
     q = vsub.add_parser("train", help="train the mini VLM on captioned clips of datasets")
     q.add_argument("datasets", nargs="+")
     q.add_argument("--out", required=True, help="safetensors file")
@@ -54,9 +62,12 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         "--resume", action="store_true", help="continue from OUT.train/ (same datasets, recipe)"
     )
     q.set_defaults(func=_train)
+
+
+def _add_eval(vsub: argparse._SubParsersAction) -> None:
     q = vsub.add_parser("eval", help="retrieval and zero-shot task classification on datasets")
     q.add_argument("datasets", nargs="+")
-    _vlm_arguments(q)
+    add_vlm_arguments(q)
     q.add_argument("--aligner", help="aligner safetensors to pass the prompts through")
     q.add_argument(
         "--clips", type=int, default=256, help="held-out clips per dataset for retrieval"
@@ -65,11 +76,14 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         "--per-task", type=int, default=32, help="expert clips per task for classification"
     )
     q.set_defaults(func=_eval)
+
+
+def _add_align(vsub: argparse._SubParsersAction) -> None:
     q = vsub.add_parser(
         "align", help="train the text-to-video aligner on a dataset's cached clip embeddings"
     )
     q.add_argument("datasets", nargs="+")
-    _vlm_arguments(q)
+    add_vlm_arguments(q)
     q.add_argument("--out", required=True, help="safetensors file")
     q.add_argument("--steps", type=int, default=2000)
     q.set_defaults(func=_align)

@@ -1,0 +1,54 @@
+"""CLI commands of the model-free baselines: ``baseline td3`` (offline TD3 or TD3+BC with VLM
+rewards, SB3) and ``baseline random`` (the uniform random policy as an agent folder)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from rich.console import Console
+
+from founder_gym.cli.common import add_prompt_arguments, prompt_of
+from founder_gym.cli.vlm import add_vlm_arguments, vlm_from_args
+
+
+def add_commands(sub: argparse._SubParsersAction) -> None:
+    """Register ``baseline td3|random`` on the ``founder-gym`` parser."""
+    p = sub.add_parser("baseline", help="model-free baselines trained offline (SB3)")
+    bsub = p.add_subparsers(dest="baseline", required=True)
+    q = bsub.add_parser("td3", help="offline TD3 (or TD3+BC) with VLM rewards from a dataset")
+    q.add_argument("--dataset", required=True)
+    add_prompt_arguments(q)
+    q.add_argument("--preset", default="small", help="tiny, small (default) or paper")
+    q.add_argument("--steps", type=int, help="gradient steps (default: the preset's)")
+    q.add_argument("--bc", action="store_true", help="TD3+BC (alpha 2.5)")
+    q.add_argument("--seed", type=int, default=0)
+    q.add_argument("--out", required=True, help="where the model is saved (td3.zip, td3.json)")
+    add_vlm_arguments(q)
+    q.set_defaults(func=_baseline_td3)
+    q = bsub.add_parser("random", help="the uniform random policy, as an agent folder")
+    q.add_argument("--seed", type=int, default=0)
+    q.add_argument("--out", required=True, help="agent folder (random.json)")
+    q.set_defaults(func=_baseline_random)
+
+
+def _baseline_td3(args: argparse.Namespace, console: Console) -> int:
+
+    from founder_gym.baselines.td3 import OfflineTD3, preset
+    from founder_gym.data.dataset import OfflineDataset
+
+    prompt = prompt_of(args)
+    config = preset(args.preset, seed=args.seed)
+    data = OfflineDataset(args.dataset)
+    td3 = OfflineTD3(data.domain, vlm=vlm_from_args(args), bc=args.bc, config=config)
+    td3.learn(data, prompt, total_steps=args.steps, log_dir=Path(args.out) / "tb")
+    console.print(f"saved the baseline to {td3.save(args.out)}")
+    return 0
+
+
+def _baseline_random(args: argparse.Namespace, console: Console) -> int:
+    from founder_gym.agents.random_agent import RANDOM_FILE, RandomPolicy
+
+    out = RandomPolicy.save_seed(args.out, args.seed)
+    console.print(f"wrote {out / RANDOM_FILE}")
+    return 0

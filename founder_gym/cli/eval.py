@@ -1,0 +1,260 @@
+"""CLI commands of the evaluation stage: ``evaluate`` (a saved agent with the task's
+ground-truth reward), ``compare`` (a Table-1-style table over evaluated agents),
+``reward-eval`` (reward consistency of each method on held-out episodes), ``report`` (one
+Markdown page of a FOUNDER run), ``prompt-set`` (cross-embodiment or cross-view prompt videos)
+and ``prompt-video`` (an 8-frame prompt video of a saved expert)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from rich.console import Console
+
+from founder_gym.cli.vlm import add_vlm_arguments, vlm_from_args
+
+
+def add_commands(sub: argparse._SubParsersAction) -> None:
+    """Register the evaluation commands on the ``founder-gym`` parser."""
+    _add_evaluate(sub)
+    _add_compare(sub)
+    _add_reward_eval(sub)
+    _add_prompt_set(sub)
+    _add_report(sub)
+    _add_prompt_video(sub)
+
+
+def _add_evaluate(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("evaluate", help="evaluate a saved agent on a task (ground-truth reward)")
+    p.add_argument("agent", help="directory written by `founder-gym learn --out`")
+    p.add_argument("--task", required=True, help="task name or env id")
+    p.add_argument("--episodes", type=int, default=10)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--video-dir", help="write a GIF of the episodes here")
+    p.add_argument(
+        "--pseudo",
+        action="store_true",
+        help="also record the agent's own reward along its rollouts and plot real vs pseudo "
+        "return (FOUNDER, w/o TempD, WM-CLIP)",
+    )
+    p.set_defaults(func=_evaluate)
+
+
+def _add_compare(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("compare", help="Table-1-style comparison of evaluated agents")
+    p.add_argument("agents", nargs="+", help="saved agent directories (evaluated)")
+    p.add_argument("--tasks", nargs="+", help="rows (default: every evaluated task)")
+    p.add_argument("--out", default="runs/results", help="folder for the Markdown and JSON")
+    p.set_defaults(func=_compare)
+
+
+def _add_reward_eval(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("reward-eval", help="reward consistency of each method on held-out episodes")
+    p.add_argument("run", help="FOUNDER run directory (holds wm/)")
+    p.add_argument("--task", required=True, help="ground-truth task of the prompt")
+    p.add_argument("--prompt", help="text prompt (default: the task's)")
+    p.add_argument("--methods", nargs="+", default=["temporal_distance", "cosine", "wm_clip"])
+    p.add_argument("--every", type=int, default=10, help="evaluate every n-th episode")
+    add_vlm_arguments(p)
+    p.set_defaults(func=_reward_eval)
+
+
+def _add_prompt_set(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("prompt-set", help="cross-embodiment or cross-view prompt videos")
+    p.add_argument("kind", choices=("cross-embodiment", "cross-view"))
+    p.add_argument("--datasets", default="runs/datasets", help="folder of the datasets")
+    p.add_argument("--pattern", default="cpu-small-{domain}-v0", help="dataset folder names")
+    p.add_argument("--out", default="runs/prompts", help="writes OUT/KIND/*.npy, manifest")
+    p.set_defaults(func=_prompt_set)
+
+
+def _add_report(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("report", help="one Markdown page of a FOUNDER run and its agents")
+    p.add_argument("run", help="FOUNDER run directory (holds founder.json)")
+    p.add_argument("--agents", nargs="*", default=[], help="saved agents to list")
+    p.add_argument("--out", help="Markdown file (default RUN/report.md)")
+    p.set_defaults(func=_report)
+
+
+def _add_prompt_video(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("prompt-video", help="render an 8-frame prompt video of a saved expert")
+    p.add_argument("--from", dest="dataset", required=True, help="dataset holding experts/")
+    p.add_argument("--task", required=True, help="the task the expert performs")
+    p.add_argument("--camera", help="DMC camera id or name, or kitchen view")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", required=True, help=".npy file (a GIF is written beside it)")
+    p.set_defaults(func=_prompt_video)
+
+
+def _evaluate(args: argparse.Namespace, console: Console) -> int:
+    from founder_gym.agents import Founder
+    from founder_gym.agents.kinds import load_agent
+    from founder_gym.eval.evaluate import evaluate, write_evaluation
+
+    agent = load_agent(args.agent, args.task)
+    trace_fn = None
+    if args.pseudo:
+        from founder_gym.eval.pseudo_reward import pseudo_reward_fn
+
+        if not isinstance(agent, Founder):
+            raise ValueError(f"{args.agent}: --pseudo needs a FOUNDER agent")
+        trace_fn = pseudo_reward_fn(agent)
+    result = evaluate(
+        agent,
+        args.task,
+        n_episodes=args.episodes,
+        seed=args.seed,
+        video_dir=args.video_dir,
+        trace_fn=trace_fn,
+    )
+    console.print(
+        f"{result['env_id']}: mean return {result['mean_return']:.1f}, "
+        f"normalized {result['mean_normalized']:.3f} over {args.episodes} episodes"
+        + (f", success {result['success_rate']:.2f}" if result["success_rate"] is not None else "")
+    )
+    out = Path(args.agent) / "eval" / f"{Path(result['env_id']).name}-seed{args.seed}.json"
+    if trace_fn is not None:
+        from founder_gym.eval.pseudo_reward import plot_real_vs_pseudo, real_pseudo_correlation
+
+        result["real_pseudo_correlation"] = real_pseudo_correlation(result)
+        picture = plot_real_vs_pseudo(result, out.with_suffix(".png"))
+        console.print(
+            f"real vs pseudo reward: Pearson {result['real_pseudo_correlation']:.3f}; "
+            f"wrote {picture}"
+        )
+    console.print(f"wrote {write_evaluation(args.agent, result, args.seed)}")
+    return 0
+
+
+def _compare(args: argparse.Namespace, console: Console) -> int:
+    from rich.table import Table
+
+    from founder_gym.eval.compare import comparison, to_markdown
+
+    result = comparison(args.agents, args.tasks)
+    table = Table(title="normalized score, mean +- std over seeds (number of seeds)")
+    table.add_column("task")
+    for method in result["methods"]:
+        table.add_column(method, justify="right")
+    for row, cells in result["cells"].items():
+        table.add_row(
+            row,
+            *[
+                "-"
+                if c is None
+                else (
+                    f"{c['mean']:.2f}"
+                    if row == "overall"
+                    else f"{c['mean']:.2f} +- {c['std']:.2f} ({c['seeds']})"
+                )
+                for c in (cells[m] for m in result["methods"])
+            ],
+        )
+    console.print(table)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "comparison.md").write_text(to_markdown(result) + "\n")
+    (out / "comparison.json").write_text(json.dumps(result, indent=2))
+    from founder_gym.eval.plots import plot_comparison
+
+    plot_comparison(result, out / "comparison.png")
+    console.print(f"wrote {out / 'comparison.md'}, comparison.json and comparison.png")
+    return 0
+
+
+def _reward_eval(args: argparse.Namespace, console: Console) -> int:
+    from rich.table import Table
+
+    from founder_gym.agents import Founder
+    from founder_gym.common.errors import CheckpointError
+    from founder_gym.common.run_layout import RunLayout
+    from founder_gym.data.dataset import OfflineDataset
+    from founder_gym.eval.reward_eval import evaluate_reward
+    from founder_gym.grounding import train as grounding
+    from founder_gym.methods import get_method
+    from founder_gym.methods.base import GoalContext
+    from founder_gym.tasks import get_task
+    from founder_gym.worldmodel.checkpoint import load_world_model, read_run_config
+
+    if args.every < 1:
+        raise ValueError(f"--every must be >= 1, got {args.every}")
+    wm_dir = RunLayout(args.run).wm.root
+    dataset = OfflineDataset(read_run_config(wm_dir)["dataset"]["root"])
+    agent = Founder(dataset.domain, vlm=vlm_from_args(args), run_dir=args.run)
+    prompt = args.prompt or get_task(args.task).prompt
+    embed = agent.goal_embedding(prompt)
+    wm = load_world_model(wm_dir)
+    episodes = list(range(args.every - 1, len(dataset), args.every)) or [0, 1]
+    table = Table(
+        title=f"reward consistency on {len(episodes)} episodes: {args.task}, prompt {prompt!r}"
+    )
+    for name in ("method", "RankCorr", "Spearman", "Regret@1", "precision", "recall", "F1"):
+        table.add_column(name, justify="left" if name == "method" else "right")
+    rows = {}
+    mapping = grounding.load_mapping(wm_dir, agent.vlm.identity)
+    context = GoalContext(
+        RunLayout(args.run).wm, wm, mapping, embed, agent.vlm.identity, agent.config().behavior
+    )
+    for method in args.methods:
+        if not get_method(method).per_state:
+            console.print(f"[yellow]{method}: its reward scores state sequences; skipped[/yellow]")
+            continue
+        try:
+            objective = get_method(method).objective(context)
+        except CheckpointError as error:
+            console.print(f"[yellow]{method}: {error}[/yellow]")
+            continue
+        reward, g = objective.reward, objective.goal.detach()
+        r = evaluate_reward(wm, reward, g, dataset, args.task, episodes)
+        rows[method] = r.as_dict()
+        table.add_row(
+            method,
+            *(
+                f"{v:.3f}"
+                for v in (r.rank_corr, r.spearman, r.regret_at_1, r.precision, r.recall, r.f1)
+            ),
+        )
+    console.print(table)
+    out = RunLayout(args.run).reward_eval(get_task(args.task).name)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps({"prompt": prompt, "episodes": episodes, "methods": rows}, indent=2))
+    console.print(f"wrote {out}")
+    return 0
+
+
+def _prompt_set(args: argparse.Namespace, console: Console) -> int:
+    from founder_gym.eval.prompt_sets import make_prompt_set
+
+    manifest = make_prompt_set(args.kind, args.datasets, args.out, args.pattern)
+    for video in manifest["videos"]:
+        console.print(f"{video['file']}: prompt for {', '.join(video['target_tasks'])}")
+    for video in manifest["missing"]:
+        console.print(f"[yellow]skipped {video['name']}: {video['why']}[/yellow]")
+    console.print(f"wrote {len(manifest['videos'])} videos to {Path(args.out) / args.kind}")
+    return 0
+
+
+def _report(args: argparse.Namespace, console: Console) -> int:
+    from founder_gym.eval.report import write_report
+
+    console.print(f"wrote {write_report(args.run, args.agents, args.out)}")
+    return 0
+
+
+def _prompt_video(args: argparse.Namespace, console: Console) -> int:
+    import numpy as np
+
+    from founder_gym.common.media import write_gif
+    from founder_gym.eval.prompt_videos import render_prompt_video
+
+    camera: int | str | None = args.camera
+    if camera is not None and camera.isdigit():
+        camera = int(camera)
+    video = render_prompt_video(args.dataset, args.task, camera, args.seed)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    np.save(out, video)
+    write_gif(out.with_suffix(".gif"), video.repeat(2, 1).repeat(2, 2), fps=8)
+    console.print(f"wrote {out} {video.shape} and {out.with_suffix('.gif')}")
+    return 0

@@ -1,0 +1,107 @@
+"""Where a FOUNDER run keeps each stage: the one place that spells a run's paths.
+
+A FOUNDER run ``RUN`` (:class:`RunLayout`)::
+
+    RUN/founder.json                         domain, preset, VLM, dataset of the pretraining
+    RUN/wm/                                  the world-model run (:class:`WorldModelRun`)
+    RUN/aligner-{vlm}.safetensors            text -> video embedding aligner of a VLM
+    RUN/behavior/{reward}-{prompt}-seed{k}/  one policy per reward, prompt and seed
+    RUN/reward_eval/{task}.json              reward consistency on held-out episodes
+    RUN/report.md, RUN/report/               the run's report and its pictures
+
+A world-model run ``WM`` (:class:`WorldModelRun`; ``RUN/wm`` or any ``pretrain wm --out``)::
+
+    WM/config.json, WM/checkpoint/, WM/tb/, WM/videos/, WM/eval.json
+    WM/encoded/{dataset name}/               posterior states of a dataset
+    WM/grounding/mapping-{vlm}/              Q(z | e) of a VLM
+    WM/grounding/distance/                   D(z_t, z_g)
+    WM/grounding/distance-stoch/             D over stochastic states (GenRL-TempD)
+    WM/grounding/reverse-{vlm}/              WM-CLIP's reverse map
+    WM/grounding/connector-{vlm}/            GenRL's connector
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+ENCODED_DIR = "encoded"
+GROUNDING_DIR = "grounding"
+
+
+@dataclass(frozen=True)
+class WorldModelRun:
+    """The paths of a world-model run and of the stages trained on it."""
+
+    root: Path
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "root", Path(self.root))
+
+    @property
+    def grounding(self) -> Path:
+        return self.root / GROUNDING_DIR
+
+    def encoded(self, dataset_root: str | Path) -> Path:
+        """Encodings of the dataset at ``dataset_root`` (keyed by its folder name)."""
+        return self.root / ENCODED_DIR / Path(dataset_root).resolve().name
+
+    def mapping(self, vlm_identity: str) -> Path:
+        return self.grounding / f"mapping-{vlm_identity}"
+
+    def distance(self, stoch_only: bool = False) -> Path:
+        return self.grounding / ("distance-stoch" if stoch_only else "distance")
+
+    def reverse(self, vlm_identity: str) -> Path:
+        return self.grounding / f"reverse-{vlm_identity}"
+
+    def connector(self, vlm_identity: str) -> Path:
+        return self.grounding / f"connector-{vlm_identity}"
+
+    @property
+    def quality(self) -> Path:
+        """Held-out quality written at the end of training."""
+        return self.root / "eval.json"
+
+    @property
+    def videos(self) -> Path:
+        return self.root / "videos"
+
+
+@dataclass(frozen=True)
+class RunLayout:
+    """The paths of a FOUNDER run (see the module docstring)."""
+
+    root: Path
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "root", Path(self.root))
+
+    @property
+    def meta(self) -> Path:
+        return self.root / "founder.json"
+
+    @property
+    def wm(self) -> WorldModelRun:
+        return WorldModelRun(self.root / "wm")
+
+    def aligner(self, vlm_identity: str) -> Path:
+        return self.root / f"aligner-{vlm_identity}.safetensors"
+
+    @property
+    def behaviors(self) -> Path:
+        return self.root / "behavior"
+
+    def behavior(self, reward: str, prompt_key: str, seed: int) -> Path:
+        return self.behaviors / f"{reward}-{prompt_key}-seed{seed}"
+
+    def reward_eval(self, task: str) -> Path:
+        return self.root / "reward_eval" / f"{task}.json"
+
+    @property
+    def report(self) -> Path:
+        return self.root / "report.md"
+
+    @property
+    def report_pictures(self) -> Path:
+        return self.root / "report"
