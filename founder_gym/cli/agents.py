@@ -9,8 +9,7 @@ from rich.console import Console
 
 from founder_gym.cli.common import add_prompt_arguments, prompt_of
 from founder_gym.cli.vlm import add_vlm_arguments, vlm_from_args
-
-REWARD_CHOICES = ("temporal_distance", "cosine", "wm_clip", "genrl", "genrl_tempd")
+from founder_gym.methods import METHODS
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
@@ -20,7 +19,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--dataset", required=True)
     add_prompt_arguments(p, task_help="use this task's prompt (the paper's), e.g. cheetah-run")
     p.add_argument("--preset", default="small", help="tiny, small (default) or paper")
-    p.add_argument("--reward", default="temporal_distance", choices=REWARD_CHOICES)
+    p.add_argument("--reward", default="temporal_distance", choices=tuple(METHODS))
     p.add_argument("--run", help="stage directory (default runs/founder/{domain}-{preset})")
     p.add_argument("--steps", type=int, help="behaviour gradient steps (default: the preset's)")
     p.add_argument("--seed", type=int, default=0, help="seed of the behaviour stage")
