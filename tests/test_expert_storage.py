@@ -18,16 +18,15 @@ from safetensors.torch import load_file, save_file
 from stable_baselines3 import PPO, SAC
 
 from founder_gym.common.errors import CheckpointError
-from founder_gym.data import policies
+from founder_gym.data import experts
 from founder_gym.data.collect import collect
-from founder_gym.data.policies import (
-    PolicyConfig,
+from founder_gym.data.experts import (
     load_sb3_expert,
     read_expert,
     save_sb3_expert,
-    sb3_expert,
     sb3_policy_weights,
 )
+from founder_gym.data.policies import PolicyConfig, sb3_expert
 from founder_gym.data.recipes import Part
 from founder_gym.envs.wrappers import SB3ObservationWrapper
 from founder_gym.eval.prompt_videos import render_prompt_video
@@ -178,7 +177,7 @@ def _rewrite(path: pathlib.Path, change) -> None:
     record = json.loads(path.with_suffix(".json").read_text())
     change(tensors, record)
     text = json.dumps(record)
-    save_file(tensors, str(path), metadata={policies.RECORD_KEY: text})
+    save_file(tensors, str(path), metadata={experts.RECORD_KEY: text})
     path.with_suffix(".json").write_text(text)
 
 
@@ -226,7 +225,7 @@ def test_a_failed_save_keeps_the_previous_checkpoint(tmp_path, monkeypatch):
     def killed(fd):
         raise KeyboardInterrupt("killed while writing")
 
-    monkeypatch.setattr(policies.os, "fsync", killed)
+    monkeypatch.setattr(experts.os, "fsync", killed)
     with pytest.raises(KeyboardInterrupt):
         save_sb3_expert(_sac(seed=1, steps=30), path)
     assert (path.read_bytes(), path.with_suffix(".json").read_bytes()) == before

@@ -8,7 +8,7 @@ import pytest
 from stable_baselines3 import SAC
 
 from founder_gym.cli.main import main
-from founder_gym.data.policies import save_sb3_expert
+from founder_gym.data.experts import save_sb3_expert
 from founder_gym.envs.wrappers import SB3ObservationWrapper
 from founder_gym.eval.prompt_videos import expert_path, render_prompt_video
 

@@ -27,7 +27,7 @@ from founder_gym.baselines.drq import DrQEncoder
 from founder_gym.common.checkpoint_io import config_from_dict, load_weights
 from founder_gym.common.presets import choose
 from founder_gym.data.dataset import OfflineDataset
-from founder_gym.data.policies import sb3_policy_weights
+from founder_gym.data.experts import sb3_policy_weights
 from founder_gym.data.storage import DatasetError
 
 CONFIG_FILE = "td3.json"

@@ -25,7 +25,8 @@ import gymnasium as gym
 from tqdm import tqdm
 
 from founder_gym.data.episode import Episode
-from founder_gym.data.policies import EXPERT_SUFFIX, PolicyConfig, run_random, run_sb3
+from founder_gym.data.experts import EXPERT_SUFFIX
+from founder_gym.data.policies import PolicyConfig, run_random, run_sb3
 from founder_gym.data.recipes import Part
 from founder_gym.data.recorder import EpisodeRecorder
 from founder_gym.data.storage import DatasetWriter, steps_by_source

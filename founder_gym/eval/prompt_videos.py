@@ -25,7 +25,7 @@ def expert_path(dataset: str | Path, task: str) -> Path:
     """Where a collection saved the expert of ``task``: its ``.safetensors`` file, or a
     legacy SB3 ``.zip`` when only that exists (the ``.safetensors`` path when neither does)."""
     from founder_gym.data.collect import EXPERTS_DIR
-    from founder_gym.data.policies import EXPERT_SUFFIX, LEGACY_SUFFIX
+    from founder_gym.data.experts import EXPERT_SUFFIX, LEGACY_SUFFIX
 
     path = Path(dataset) / EXPERTS_DIR / f"{get_task(task).name}-expert{EXPERT_SUFFIX}"
     legacy = path.with_suffix(LEGACY_SUFFIX)
@@ -41,7 +41,7 @@ def load_expert(path: Path, env: gym.Env) -> Any:
         CheckpointError: a file that is not weights-only, or written for another model.
     """
     from founder_gym.common.checkpoint_io import load_weights
-    from founder_gym.data.policies import (
+    from founder_gym.data.experts import (
         LEGACY_SUFFIX,
         SB3_POLICY,
         load_sb3_expert,
