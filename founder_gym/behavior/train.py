@@ -120,11 +120,10 @@ def train_behavior(
     loop = TrainingLoop(out, learner, _Optimizers(learner), settings, progress)
     if resume:
         loop.restore()
-        write_run_config(out, {**meta, "config": asdict(config)})
     else:
         loop.fresh()
-        write_run_config(out, {**meta, "config": asdict(config)})
         save_file({k: v.detach().clone() for k, v in goal_tensors.items()}, str(out / GOAL_FILE))
+    write_run_config(out, {**meta, "config": asdict(config)})
     rows = len(states)
 
     def step_fn(step: int) -> dict[str, float]:

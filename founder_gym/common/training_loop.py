@@ -100,12 +100,12 @@ class LoopResult:
 def check_finite(metrics: Metrics, desc: str, step: int) -> None:
     """Raise :class:`NonFiniteLossError` naming the first NaN or infinite value of ``metrics``."""
     for name, value in metrics.items():
-        number = float(value.detach().float().mean()) if torch.is_tensor(value) else float(value)
         if torch.is_tensor(value):
             finite = bool(torch.isfinite(value.detach()).all())
         else:
-            finite = math.isfinite(number)
+            finite = math.isfinite(float(value))
         if not finite:
+            number = float(value.detach().float().mean()) if torch.is_tensor(value) else value
             raise NonFiniteLossError(
                 f"{desc} loss term {name!r} is {number} at step {step}; "
                 "the last good checkpoint is kept"
