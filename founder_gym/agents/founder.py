@@ -262,7 +262,23 @@ class Founder:
             out,
         )
         self._set_parts(parts)
+        self._summarize_health()
         return self
+
+    def _summarize_health(self) -> None:
+        """Every stage's health in one screen (:mod:`founder_gym.eval.doctor`): logged, and
+        printed when ``progress`` is on."""
+        import logging
+
+        from founder_gym.common.health import format_health
+        from founder_gym.eval.doctor import run_health
+
+        if not self.layout.meta.is_file():
+            return
+        table = f"stage health of {self.run}\n{format_health(run_health(self.run))}"
+        logging.getLogger("founder_gym").info("%s", table)
+        if self.progress:
+            print(table)
 
     def _set_parts(self, parts: FounderParts) -> None:
         goal_fn = self.method.goal_fn(parts.goal, parts.embedding, parts.mapping, parts.behavior)

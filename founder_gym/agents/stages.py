@@ -109,7 +109,7 @@ def pretrain_grounding(
     """The stages every method shares, each only if missing: encoding, clip embeddings,
     aligner, mapping Q(z | e) and distance D (a reward method adds its own afterwards)."""
     from founder_gym.grounding.train import train_distance, train_mapping
-    from founder_gym.vlm.aligner import save_aligner, train_aligner
+    from founder_gym.vlm.aligner import aligner_split, diagnose_aligner, save_aligner, train_aligner
     from founder_gym.vlm.embed import embed_dataset, load_embeddings
     from founder_gym.worldmodel.encode import encode_dataset
 
@@ -118,12 +118,14 @@ def pretrain_grounding(
     embed_dataset(dataset.root, vlm, progress=progress)
     aligner = layout.aligner(vlm.identity)
     if not aligner.exists():
+        embeddings = load_embeddings(dataset.root, vlm.identity)
+        train_eps, held_eps = aligner_split(len(embeddings))
         model = train_aligner(
-            torch.cat(load_embeddings(dataset.root, vlm.identity)),
-            config.aligner,
-            progress=progress,
+            torch.cat([embeddings[i] for i in train_eps]), config.aligner, progress=progress
         )
         save_aligner(model, aligner, vlm.identity)
+        out = layout.aligner_diagnostic(vlm.identity)
+        diagnose_aligner(model, vlm, dataset, embeddings, held_eps, out, train_eps == held_eps)
     target = wm.mapping(vlm.identity)
     if not stage_done(target, config.mapping.steps):
         train_mapping(

@@ -31,7 +31,13 @@ from founder_gym.common.checkpoint_io import (
     read_weights,
     require_keys,
 )
-from founder_gym.common.training_loop import LoopSettings, TrainingLoop, resume_config
+from founder_gym.common.health import behaviour_health, read_metric, warn_if_unhealthy
+from founder_gym.common.training_loop import (
+    METRICS_FILE,
+    LoopSettings,
+    TrainingLoop,
+    resume_config,
+)
 from founder_gym.common.training_state import (
     CHECKPOINT_DIR,
     CONFIG_FILE,
@@ -134,6 +140,9 @@ def train_behavior(
         return learner.train_step(wm, begin, goal_fn(config.batch_size, gen), reward_fn)
 
     result = loop.run(step_fn)
+    if result.steps_run:
+        rewards = read_metric(out / METRICS_FILE, "reward")
+        warn_if_unhealthy(behaviour_health(rewards, f"behaviour {out.name}"))
     return learner, result.last
 
 

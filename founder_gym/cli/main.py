@@ -17,13 +17,14 @@ Subcommands:
     reward-eval  reward consistency of each method on held-out episodes
     prompt-set   cross-embodiment or cross-view prompt videos
     report       one Markdown page of a FOUNDER run and its agents
+    doctor       the health of every stage of a run (held-out diagnostic vs its reference)
     prompt-video render an 8-frame prompt video of a saved expert
 
 ``tasks``, ``demo`` and ``tour`` live here; every stage's commands live in a module of
 ``founder_gym.cli`` with an ``add_commands`` function: ``data`` (collect, dataset), ``vlm``
 (embed, vlm), ``worldmodel`` (pretrain wm, encode), ``grounding`` (pretrain mapping, pretrain
-distance), ``agents`` (learn), ``baselines`` (baseline) and ``eval`` (evaluate, compare,
-reward-eval, prompt-set, report, prompt-video).
+distance), ``agents`` (learn), ``baselines`` (baseline), ``eval`` (evaluate, compare,
+reward-eval, prompt-set, report, prompt-video) and ``doctor`` (doctor).
 
 Errors of the user's input or files (a bad argument, a missing dataset or checkpoint, a
 non-finite loss, a missing optional dependency) print one ``error: ...`` line and exit with
@@ -39,7 +40,7 @@ from pathlib import Path
 
 from rich.console import Console
 
-from founder_gym.cli import agents, baselines, data, grounding, vlm, worldmodel
+from founder_gym.cli import agents, baselines, data, doctor, grounding, vlm, worldmodel
 from founder_gym.cli import eval as evaluation
 
 PIPED_WIDTH = 160
@@ -96,6 +97,7 @@ def build_parser() -> argparse.ArgumentParser:
     agents.add_commands(sub)
     baselines.add_commands(sub)
     evaluation.add_commands(sub)
+    doctor.add_commands(sub)
     return parser
 
 

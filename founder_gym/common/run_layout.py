@@ -5,6 +5,7 @@ A FOUNDER run ``RUN`` (:class:`RunLayout`)::
     RUN/founder.json                         domain, preset, VLM, dataset of the pretraining
     RUN/wm/                                  the world-model run (:class:`WorldModelRun`)
     RUN/aligner-{vlm}.safetensors            text -> video embedding aligner of a VLM
+    RUN/aligner-{vlm}.diagnostic.json        its held-out text-to-clip cosine gain
     RUN/behavior/{reward}-{prompt}-seed{k}/  one policy per reward, prompt and seed
     RUN/reward_eval/{task}.json              reward consistency on held-out episodes
     RUN/report.md, RUN/report/               the run's report and its pictures
@@ -87,6 +88,10 @@ class RunLayout:
 
     def aligner(self, vlm_identity: str) -> Path:
         return self.root / f"aligner-{vlm_identity}.safetensors"
+
+    def aligner_diagnostic(self, vlm_identity: str) -> Path:
+        """The held-out diagnostic of :meth:`aligner` (its stage health)."""
+        return self.root / f"aligner-{vlm_identity}.diagnostic.json"
 
     @property
     def behaviors(self) -> Path:

@@ -1,9 +1,10 @@
 """``founder-gym report``: one Markdown page for a FOUNDER run and the agents trained in it.
 
-The page links what each stage left on disk (configs, checkpoints, TensorBoard logs,
-open-loop videos, diagnostics, learning curves, rollout GIFs) and shows the figures a
-person wants first (world-model errors, grounding diagnostics, final behaviour metrics,
-evaluation scores). Pictures it draws are written to ``RUN/report/``.
+The page opens with every stage's health (its held-out diagnostic against a reference that
+needs no learning, :mod:`founder_gym.eval.doctor`), then links what each stage left on disk
+(configs, checkpoints, TensorBoard logs, open-loop videos, diagnostics, learning curves,
+rollout GIFs) and shows the figures a person wants first (world-model errors, grounding
+diagnostics, final behaviour metrics, evaluation scores). Pictures it draws are written to ``RUN/report/``.
 """
 
 from __future__ import annotations
@@ -14,8 +15,10 @@ from pathlib import Path
 from typing import Any
 
 from founder_gym.agents.kinds import method_of
+from founder_gym.common.health import format_health
 from founder_gym.common.run_layout import RunLayout, WorldModelRun
 from founder_gym.common.training_loop import METRICS_FILE
+from founder_gym.eval.doctor import run_health
 from founder_gym.eval.plots import plot_curves
 
 CURVE_KEYS = ("reward", "return", "entropy")
@@ -196,6 +199,7 @@ def write_report(
     base = out.parent
     pictures = layout.report_pictures
     lines = [f"# FOUNDER run `{run}`", ""]
+    lines += ["## Health", "", format_health(run_health(run), markdown=True), "", "## Run", ""]
     lines += _table(["field", "value"], [[k, v] for k, v in meta.items()])
     lines += _world_model(layout.wm.root, base)
     lines += _grounding(layout.wm.root, base)

@@ -26,6 +26,7 @@ import torch
 
 from founder_gym.common.checkpoint_io import config_from_dict, load_weights, require_keys
 from founder_gym.common.errors import CheckpointError
+from founder_gym.common.health import distance_health, mapping_health, warn_if_unhealthy
 from founder_gym.common.run_layout import WorldModelRun
 from founder_gym.common.stats import spearman
 from founder_gym.common.training_loop import (
@@ -207,6 +208,7 @@ def train_mapping(
     fit(module, batch_loss, out, meta, config, resume, "mapping", progress)
     result = mapping_diagnostic(module, embed, states, held_rows)
     (out / "diagnostic.json").write_text(json.dumps(result, indent=2))
+    warn_if_unhealthy(mapping_health(result, f"mapping {vlm_identity}"))
     return result
 
 
@@ -264,6 +266,7 @@ def train_distance(
     held = PairSampler(states, held_eps if len(held_eps) >= 2 else train_eps, config)
     result = distance_diagnostic(module, held)
     (out / "diagnostic.json").write_text(json.dumps(result, indent=2))
+    warn_if_unhealthy(distance_health(result, out.name))
     return result
 
 

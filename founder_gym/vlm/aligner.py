@@ -4,14 +4,21 @@ Text and video embeddings of a VLM sit in different regions of its space (the mo
 gap). The aligner is trained on video embeddings only: from a noised embedding
 ``norm(0.5 * e + 0.5 * norm(eps))``, ``eps ~ N(0, I)``, it reconstructs ``e`` (loss
 ``1 - cos``). Applied to a text embedding, it returns a video-like embedding.
+
+Its health (:func:`aligner_diagnostic`): on clips of held-out episodes, captioned from their
+privileged states, how much closer the aligned caption embedding is to the clip's embedding
+than the raw caption embedding (the text-to-clip cosine gain).
 """
 
 from __future__ import annotations
 
+import json
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 from safetensors.torch import save_file
@@ -20,7 +27,15 @@ from tqdm import trange
 
 from founder_gym.common.checkpoint_io import load_weights
 from founder_gym.common.errors import CheckpointError
+from founder_gym.common.health import aligner_health, warn_if_unhealthy
 from founder_gym.common.presets import choose
+
+if TYPE_CHECKING:
+    from founder_gym.data.dataset import OfflineDataset
+    from founder_gym.vlm.base import VideoLanguageModel
+
+HOLDOUT_EVERY = 10  # every 10th episode is held out of the aligner's training
+DIAGNOSTIC_CLIPS = 256  # held-out clips captioned for the diagnostic
 
 
 @dataclass(frozen=True)
@@ -149,3 +164,88 @@ def load_aligner(path: str | Path, vlm_identity: str, hidden_ratio: float = 0.5)
         raise CheckpointError(f"{path}: metadata 'dim' must be an integer, got {meta.get('dim')!r}")
     model = Aligner(int(meta["dim"]), hidden_ratio)
     return load_weights(model, path).eval()
+
+
+def aligner_split(episodes: int, every: int = HOLDOUT_EVERY) -> tuple[list[int], list[int]]:
+    """(train, held-out) episode indices: every ``every``-th episode is held out; with fewer
+    than ``every`` episodes none can be spared and both lists hold every episode."""
+    held = [i for i in range(episodes) if i % every == every - 1]
+    if not held:
+        return list(range(episodes)), list(range(episodes))
+    return [i for i in range(episodes) if i % every != every - 1], held
+
+
+@torch.no_grad()
+def aligner_diagnostic(
+    model: Aligner,
+    vlm: VideoLanguageModel,
+    dataset: OfflineDataset,
+    embeddings: Sequence[torch.Tensor],
+    episodes: Sequence[int],
+    clips: int = DIAGNOSTIC_CLIPS,
+    seed: int = 0,
+) -> dict[str, Any]:
+    """The text-to-clip cosine gain of ``model`` on clips of ``episodes``.
+
+    Each clip (the last ``F`` frames up to a step, whose cached embedding is
+    ``embeddings[episode][step]``) gets a caption from its privileged states
+    (:func:`~founder_gym.vlm.captions.caption_clip`); ``gain`` is the mean
+    ``cos(aligner(text), clip)`` minus the mean ``cos(text, clip)``. Without a captioner for
+    the domain or privileged states, it says so (``checked: false`` and the reason).
+    """
+    from founder_gym.vlm.captions import CAPTIONERS, caption_clip
+
+    frames = vlm.frames_per_clip
+    if dataset.domain not in CAPTIONERS:
+        return {"checked": False, "reason": f"no captioner for domain {dataset.domain!r}"}
+    slots = [(e, t) for e in episodes for t in range(frames - 1, len(embeddings[e]))]
+    if not slots:
+        return {"checked": False, "reason": f"no episode of {frames} frames to caption"}
+    rng = np.random.default_rng(seed)
+    picks = np.sort(rng.choice(len(slots), min(clips, len(slots)), replace=False))
+    states: dict[int, np.ndarray] = {}
+    captions, targets = [], []
+    for k in picks:
+        episode, step = slots[int(k)]
+        if episode not in states:
+            privileged = dataset.privileged(episode)
+            if "state" not in privileged:
+                return {"checked": False, "reason": "the dataset stores no privileged states"}
+            states[episode] = privileged["state"]
+        captions.append(
+            caption_clip(dataset.domain, states[episode][step - frames + 1 : step + 1], rng)
+        )
+        targets.append(embeddings[episode][step])
+    clip = F.normalize(torch.stack(targets).float(), dim=-1)
+    text = vlm.embed_text(captions, progress=False)
+    before = float(F.cosine_similarity(text, clip, dim=-1).mean())
+    after = float(F.cosine_similarity(model(text), clip, dim=-1).mean())
+    return {
+        "checked": True,
+        "clips": len(picks),
+        "episodes": len(episodes),
+        "cosine_text_clip": before,
+        "cosine_aligned_clip": after,
+        "gain": after - before,
+    }
+
+
+def diagnose_aligner(
+    model: Aligner,
+    vlm: VideoLanguageModel,
+    dataset: OfflineDataset,
+    embeddings: Sequence[torch.Tensor],
+    held_out: Sequence[int],
+    out: str | Path,
+    trained_on_held_out: bool = False,
+) -> dict[str, Any]:
+    """:func:`aligner_diagnostic` on the ``held_out`` episodes, written to ``out`` (JSON);
+    a warning when the aligner does not help."""
+    result = {
+        **aligner_diagnostic(model, vlm, dataset, embeddings, held_out),
+        "held_out": not trained_on_held_out,
+        "vlm": vlm.identity,
+    }
+    Path(out).write_text(json.dumps(result, indent=2))
+    warn_if_unhealthy(aligner_health(result, f"aligner {vlm.identity}"))
+    return result

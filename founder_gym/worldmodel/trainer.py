@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from founder_gym.common.health import warn_if_unhealthy, world_model_health
 from founder_gym.common.training_loop import (
     LoopSettings,
     TrainingLoop,
@@ -204,6 +205,7 @@ def train_world_model(
             model, data, eval_eps, train_config.context, train_config.openloop_horizon
         )
         _log_quality(run, step, quality)
+        warn_if_unhealthy(world_model_health({"step": step, **quality.as_dict()}))
     return TrainResult(run, step, step - start_step, result.seconds, last, quality)
 
 
