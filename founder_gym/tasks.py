@@ -78,11 +78,11 @@ _DMC_ROWS: tuple[tuple[str, str, float, float], ...] = (
 
 # (name, prompt, expert, random): measured by benchmarks/reach_scores.py.
 _REACH_ROWS: tuple[tuple[str, str, float, float], ...] = (
-    ("reach-top-left", "move to the top left corner", -13.4, -117.3),
-    ("reach-top-right", "move to the top right corner", -12.8, -114.1),
-    ("reach-bottom-left", "move to the bottom left corner", -13.4, -117.8),
-    ("reach-bottom-right", "move to the bottom right corner", -13.2, -116.5),
-    ("reach-center", "move to the center of the arena", -5.0, -74.7),
+    ("reach-top-left", "move to the top left corner", -4.1, -118.5),
+    ("reach-top-right", "move to the top right corner", -3.9, -116.5),
+    ("reach-bottom-left", "move to the bottom left corner", -4.1, -118.8),
+    ("reach-bottom-right", "move to the bottom right corner", -4.0, -117.9),
+    ("reach-center", "move to the center of the arena", -1.4, -77.7),
 )
 
 

@@ -1,5 +1,7 @@
 """Captions from privileged state: the right words for known states, variety, no task prompts."""
 
+import re
+
 import numpy as np
 import pytest
 
@@ -44,7 +46,14 @@ def test_locomotion_words(domain, states, words):
 def test_reach_and_crafter_and_kitchen():
     rng = np.random.default_rng(0)
     corner = np.tile([-0.8, 0.8], (8, 1))
-    assert "top left" in caption_clip("reach", corner, rng)
+    texts = [caption_clip("reach", corner, rng) for _ in range(20)]
+    for text in texts:  # the place in one of its wordings, never another place
+        assert re.search(r"(top|upper)[ -]left|up (and to the )?left", text), text
+        assert not re.search(r"right|bottom|lower|down|middle|cent", text), text
+    assert len(set(texts)) >= 10  # many paraphrases of one meaning
+    middle = caption_clip("reach", np.zeros((8, 2)), rng)
+    assert re.search(r"middle|cent(re|er)", middle), middle
+    rng = np.random.default_rng(0)
     crafter = np.zeros((8, 22))
     crafter[:, 20] = 1.0  # daylight
     crafter[-1, 5] = 1  # wood +1

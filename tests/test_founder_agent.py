@@ -1,7 +1,8 @@
 """FOUNDER end to end on the toy reach task: prompts in, a policy that reaches the corner.
 
-Everything is real and tiny: a reach dataset collected at 32x32 with a large point, a mini
-VLM trained here on captioned clips of it, then every FOUNDER stage at the tiny preset.
+Everything is real and tiny: a small reach dataset collected at 32x32, a mini VLM trained
+here on captioned clips of it (so the VLM-identity checks have a second VLM), then every
+FOUNDER stage at the tiny preset. ``tests/test_reach_defaults.py`` runs the user's defaults.
 """
 
 from __future__ import annotations
@@ -53,8 +54,6 @@ def trained(tmp_path_factory):
     )
     vlm = load_vlm("mini", weights=weights)
     config = stage_preset("tiny", 32)
-    # The point covers a tenth of the image: the tiny world model needs 800 steps to see it.
-    config = replace(config, wm_train=replace(config.wm_train, steps=800))
     agent = Founder(
         "reach", vlm=vlm, preset="tiny", run_dir=root / "run", progress=False, config=config
     )

@@ -47,12 +47,14 @@ def test_training_beats_chance_on_held_out_clips(reach_dataset, tmp_path):
     )
     vlm = MiniVLM(path)
     assert vlm.dim == 32 and vlm.identity.startswith("mini-")
-    clips, captions = CaptionedClips([reach_dataset], 8, "holdout", 10, seed=5).sample(64)
+    sampler = CaptionedClips([reach_dataset], 8, "holdout", 10, seed=5)
+    clips, captions = sampler.sample(64)
     video = vlm.embed_video(clips.numpy())
     text = vlm.embed_text(captions)
     similarity = video @ text.T
-    unique = {c: i for i, c in enumerate(dict.fromkeys(captions))}
-    labels = np.array([unique[c] for c in captions])
+    # A hit is a caption of the same meaning (captions paraphrase one meaning many ways).
+    unique = {c: i for i, c in enumerate(dict.fromkeys(sampler.meanings))}
+    labels = np.array([unique[c] for c in sampler.meanings])
     best = similarity.argmax(1).numpy()
     recall_at_1 = float(np.mean(labels[best] == labels))
     chance = float(np.mean([np.mean(labels == labels[i]) for i in range(len(labels))]))

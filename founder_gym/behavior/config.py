@@ -103,7 +103,7 @@ PRESETS: dict[str, BehaviorConfig] = {
     "tiny": BehaviorConfig(
         units=64,
         layers=2,
-        horizon=8,
+        horizon=15,
         actor_lr=1e-3,
         critic_lr=1e-3,
         critic_bins=41,

@@ -49,6 +49,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     _add_train(vsub)
     _add_eval(vsub)
     _add_align(vsub)
+    _add_tune_text(vsub)
 
 
 def _add_train(vsub: argparse._SubParsersAction) -> None:
@@ -87,6 +88,42 @@ def _add_align(vsub: argparse._SubParsersAction) -> None:
     q.add_argument("--out", required=True, help="safetensors file")
     q.add_argument("--steps", type=int, default=2000)
     q.set_defaults(func=_align)
+
+
+def _add_tune_text(vsub: argparse._SubParsersAction) -> None:
+    q = vsub.add_parser(
+        "tune-text",
+        help="fine-tune the mini VLM's text side on datasets of one domain (video tower "
+        "frozen, other domains' texts anchored)",
+    )
+    q.add_argument("datasets", nargs="+", help="datasets of the domain(s) to tune")
+    q.add_argument("--out", required=True, help="safetensors file to write")
+    q.add_argument("--base", help="mini VLM weights to start from (default: the shipped ones)")
+    q.add_argument(
+        "--anchor", nargs="*", default=[], help="datasets of other domains whose captions to keep"
+    )
+    q.add_argument("--steps", type=int, default=1500)
+    q.add_argument("--seed", type=int, default=0)
+    q.add_argument("--resume", action="store_true", help="continue from the checkpoint")
+    q.set_defaults(func=_tune_text)
+
+
+def _tune_text(args: argparse.Namespace, console: Console) -> int:
+    from founder_gym.data.dataset import OfflineDataset
+    from founder_gym.vlm.tune_text import TextTuneConfig, tune_text
+
+    result = tune_text(
+        [OfflineDataset(d) for d in args.datasets],
+        args.out,
+        base=args.base,
+        config=TextTuneConfig(steps=args.steps, seed=args.seed),
+        anchor_datasets=[OfflineDataset(d) for d in args.anchor],
+        resume=args.resume,
+    )
+    for key, value in result.items():
+        console.print(f"{key}: {value:.4f}" if isinstance(value, float) else f"{key}: {value}")
+    console.print(f"wrote {args.out}")
+    return 0
 
 
 def _embed(args: argparse.Namespace, console: Console) -> int:

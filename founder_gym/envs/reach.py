@@ -26,9 +26,15 @@ TARGETS: dict[str, tuple[float, float]] = {
     "bottom-right": (0.7, -0.7),
     "center": (0.0, 0.0),
 }
-SPEED = 0.05
+# Fast enough that a uniform random policy's 100-step episode wanders about a third of the
+# arena (0.05 covered a tenth): the temporal distances of a random dataset then span the
+# distances between the corners and the rest, which the distance predictor learns from.
+SPEED = 0.15
 EPISODE_STEPS = 100
-POINT_RADIUS = 0.08  # in arena units
+# In arena units (side 2): 0.3 is 10 pixels at 64x64, about 7% of the image, so the tiny
+# world model learns to draw it in a few hundred steps (0.08, about 0.5% of the image, was
+# left out of its reconstructions: they matched the dataset's mean image).
+POINT_RADIUS = 0.3
 BACKGROUND = (40, 44, 52)
 FLOOR = (70, 90, 110)
 POINT_COLOR = (250, 180, 60)

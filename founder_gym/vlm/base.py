@@ -30,6 +30,11 @@ def weights_hash(paths: Sequence[str | Path]) -> str:
     return digest.hexdigest()[:16]
 
 
+def clip_indices(steps: int, frames: int) -> np.ndarray:
+    """``(steps, frames)`` frame indices: row ``t`` is ``t-F+1 .. t``, clipped at 0."""
+    return np.clip(np.arange(steps)[:, None] - frames + 1 + np.arange(frames)[None, :], 0, None)
+
+
 class VideoLanguageModel(ABC):
     """Base class of the VLM backends.
 
@@ -123,6 +128,18 @@ class VideoLanguageModel(ABC):
         if not out:
             return torch.zeros(0, self.dim)
         return torch.nn.functional.normalize(torch.cat(out), dim=-1)
+
+    def embed_steps(self, images: np.ndarray) -> torch.Tensor:
+        """The clip of every step of one episode: uint8 ``(N, H, W, 3)`` frames -> float32
+        ``(N, dim)``, row ``t`` the clip of frames ``t-F+1 .. t`` (the first frame repeated
+        before the start). Backends whose frames are encoded one by one override it to
+        encode each frame once instead of ``F`` times."""
+        index = clip_indices(len(images), self.frames_per_clip)
+        chunks = [
+            self.embed_video(np.asarray(images[index[start : start + self.batch_size]]), False)
+            for start in range(0, len(index), self.batch_size)
+        ]
+        return torch.cat(chunks) if chunks else torch.zeros(0, self.dim)
 
     @torch.no_grad()
     def embed_text(self, texts: Sequence[str], progress: bool | None = None) -> torch.Tensor:

@@ -287,31 +287,72 @@ def _crafter(s: np.ndarray, rng: np.random.Generator) -> str:
     return _pick(rng, ("{}", "in a blocky 2D world, {}", "top-down game: {}")).format(text)
 
 
-_REGIONS = ((0.35, "top", "upper"), (-0.35, "bottom", "lower"))
+REACH_REGION = 0.35  # |coordinate| beyond which the point is at that side of the arena
+REACH_STILL = 0.05  # arena units moved over the clip below which the point is still
+# Each side's words: as an adjective ("the upper left corner") and as a direction ("up").
+REACH_SIDES: dict[str, tuple[tuple[str, ...], str]] = {
+    "top": (("top", "upper"), "up"),
+    "bottom": (("bottom", "lower"), "down"),
+    "left": (("left", "left-hand"), "left"),
+    "right": (("right", "right-hand"), "right"),
+}
+REACH_DOTS = ("an orange dot", "a point", "a small marker", "a dot", "a yellow ball")
+REACH_GO = ("go to", "move to", "head for", "get to", "travel to", "reach")  # + place
+REACH_TAKE = ("move", "bring", "take", "steer", "push")  # + the dot + to + place
+
+
+def _reach_corner(vertical: str, horizontal: str, rng: np.random.Generator) -> str:
+    v = _pick(rng, REACH_SIDES[vertical][0])
+    h = horizontal if rng.random() < 0.7 else REACH_SIDES[horizontal][0][1]
+    up, side = REACH_SIDES[vertical][1], REACH_SIDES[horizontal][1]
+    return _pick(
+        rng,
+        (
+            f"the {v} {h} corner",
+            f"the {v}-{horizontal} corner",
+            f"the {v} {h} of the arena",
+            f"the {v} {horizontal} part of the square",
+            f"{up} and to the {side}",
+            f"{up} {side}",
+        ),
+    )
+
+
+def _reach_side(side: str, rng: np.random.Generator) -> str:
+    word = _pick(rng, REACH_SIDES[side][0])
+    return _pick(
+        rng, (f"the {word} side", f"the {word} edge", f"the {side} of the arena", f"{side}")
+    )
 
 
 def _reach(s: np.ndarray, rng: np.random.Generator) -> str:
+    """Where the point ends the clip (corner, side or centre, in varied words), as a
+    description or as the instruction that clip fulfils."""
     x, y = (float(v) for v in s[-1, :2])
-    vertical = "top" if y > 0.35 else "bottom" if y < -0.35 else ""
-    horizontal = "left" if x < -0.35 else "right" if x > 0.35 else ""
-    where = f"{vertical} {horizontal}".strip()
-    if not where:
-        place = _pick(
-            rng, ("in the middle of the arena", "near the centre", "at the centre of the square")
-        )
-    elif vertical and horizontal:
-        place = _pick(
-            rng,
-            (f"in the {where} corner", f"at the {where} of the arena", f"near the {where} corner"),
-        )
+    vertical = "top" if y > REACH_REGION else "bottom" if y < -REACH_REGION else ""
+    horizontal = "left" if x < -REACH_REGION else "right" if x > REACH_REGION else ""
+    if vertical and horizontal:
+        place = _reach_corner(vertical, horizontal, rng)
+    elif vertical or horizontal:
+        place = _reach_side(vertical or horizontal, rng)
     else:
         place = _pick(
-            rng, (f"at the {where} side", f"near the {where} edge", f"on the {where} of the arena")
+            rng,
+            ("the middle of the arena", "the centre", "the center of the square", "the middle"),
         )
-    step = s[-1, :2] - s[0, :2]
-    motion = "still" if np.linalg.norm(step) < 0.05 else "moving"
-    dot = _pick(rng, ("an orange dot", "the point", "a small marker"))
-    return f"{dot} {place}" if motion == "still" else f"{dot} moving, now {place}"
+    direction = not place.startswith("the")  # "up and to the left", "down right", "left"
+    still = np.linalg.norm(s[-1, :2] - s[0, :2]) < REACH_STILL
+    dot = _pick(rng, REACH_DOTS)
+    the_dot = "the " + dot.split(" ", 1)[1]
+    form = int(rng.integers(3))
+    if form == 0:  # an instruction the clip fulfils, without an object
+        return f"move {place}" if direction else f"{_pick(rng, REACH_GO)} {place}"
+    if form == 1:  # an instruction with the dot as its object
+        return f"{_pick(rng, REACH_TAKE)} {the_dot} {'' if direction else 'to '}{place}"
+    if direction:
+        return f"{dot} {'sits' if still else 'moves'} {place}"
+    where = "in" if place.endswith(("corner", "middle", "centre", "square", "arena")) else "at"
+    return f"{dot} {where} {place}" if still else f"{dot} moving, now {where} {place}"
 
 
 CAPTIONERS: dict[str, Callable[[np.ndarray, np.random.Generator], str]] = {

@@ -12,22 +12,18 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import numpy as np
 import torch
 from safetensors.torch import load_file, save_file
 from tqdm import tqdm
 
 from founder_gym.data.dataset import OfflineDataset
 from founder_gym.data.storage import DATA_DIR, atomic_write_json
-from founder_gym.vlm.base import VideoLanguageModel
+from founder_gym.vlm.base import VideoLanguageModel, clip_indices
+
+__all__ = ["cache_dir", "clip_indices", "embed_dataset", "load_embeddings"]
 
 EMBEDDINGS_DIR = "embeddings"
 MANIFEST = "manifest.json"
-
-
-def clip_indices(steps: int, frames: int) -> np.ndarray:
-    """``(steps, frames)`` frame indices: row ``t`` is ``t-F+1 .. t``, clipped at 0."""
-    return np.clip(np.arange(steps)[:, None] - frames + 1 + np.arange(frames)[None, :], 0, None)
 
 
 def _fingerprint(dataset: OfflineDataset, index: int) -> str:
@@ -63,13 +59,9 @@ def embed_dataset(
     )
     for i in todo:
         images = dataset.images(i)
-        index = clip_indices(len(images), vlm.frames_per_clip)
-        chunks = []
-        for start in range(0, len(index), vlm.batch_size):
-            clips = np.asarray(images[index[start : start + vlm.batch_size]])
-            chunks.append(vlm.embed_video(clips, progress=False))
-            bar.update(len(clips))
-        save_file({"embedding": torch.cat(chunks).to(torch.float16)}, str(out / f"{i}.safetensors"))
+        embedding = vlm.embed_steps(images)
+        bar.update(len(images))
+        save_file({"embedding": embedding.to(torch.float16)}, str(out / f"{i}.safetensors"))
         episodes[str(i)] = _fingerprint(dataset, i)
         manifest = {
             "vlm": vlm.identity,

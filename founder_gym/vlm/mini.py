@@ -18,13 +18,14 @@ import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 from safetensors import safe_open
 from safetensors.torch import save_file
 from torch import nn
 
-from founder_gym.vlm.base import VideoLanguageModel, weights_hash
+from founder_gym.vlm.base import VideoLanguageModel, clip_indices, weights_hash
 
 SHIPPED_WEIGHTS = Path(__file__).with_name("weights") / "mini.safetensors"
 MINILM_DIM = 384
@@ -104,12 +105,19 @@ class VideoTower(nn.Module):
         )
         self.out = nn.Sequential(nn.LayerNorm(config.dim), nn.Linear(config.dim, config.dim))
 
+    def frame_features(self, images: torch.Tensor) -> torch.Tensor:
+        """uint8 ``(M, H, W, 3)`` frames -> ``(M, dim)``, each frame on its own."""
+        x = images.permute(0, 3, 1, 2).float() / 255.0 - 0.5  # (M, 3, H, W)
+        return self.frame_proj(self.cnn(x).flatten(1))
+
+    def clip_head(self, features: torch.Tensor) -> torch.Tensor:
+        """Frame features ``(N, F, dim)`` -> clip embeddings ``(N, dim)`` (not normalised)."""
+        x = self.temporal(features + self.position[: features.shape[1]])
+        return self.out(x.mean(1))
+
     def forward(self, frames: torch.Tensor) -> torch.Tensor:
         n, f = frames.shape[:2]
-        x = frames.flatten(0, 1).permute(0, 3, 1, 2).float() / 255.0 - 0.5  # (N*F, 3, H, W)
-        x = self.frame_proj(self.cnn(x).flatten(1)).reshape(n, f, -1)  # (N, F, dim)
-        x = self.temporal(x + self.position[:f])
-        return self.out(x.mean(1))
+        return self.clip_head(self.frame_features(frames.flatten(0, 1)).reshape(n, f, -1))
 
 
 class MiniVLMModel(nn.Module):
@@ -214,21 +222,40 @@ class MiniVLM(VideoLanguageModel):
     def identity(self) -> str:
         return self._identity
 
-    def _video_batch(self, frames: torch.Tensor) -> torch.Tensor:
+    def _resized(self, images: torch.Tensor) -> torch.Tensor:
+        """uint8 ``(M, H, W, 3)`` -> uint8 ``(M, S, S, 3)`` at the model's frame size."""
         size = self.model.config.image_size
-        if frames.shape[2:4] != (size, size):
-            x = frames.flatten(0, 1).permute(0, 3, 1, 2).float()
-            x = F.interpolate(
-                x, size=(size, size), mode="bilinear", align_corners=False, antialias=True
+        if images.shape[1:3] == (size, size):
+            return images
+        x = images.permute(0, 3, 1, 2).float()
+        x = F.interpolate(
+            x, size=(size, size), mode="bilinear", align_corners=False, antialias=True
+        )
+        return x.round().clamp(0, 255).to(torch.uint8).permute(0, 2, 3, 1)
+
+    def _video_batch(self, frames: torch.Tensor) -> torch.Tensor:
+        n, f = frames.shape[:2]
+        resized = self._resized(frames.flatten(0, 1))
+        return self.model.embed_video(resized.reshape(n, f, *resized.shape[1:]))
+
+    @torch.no_grad()
+    def embed_steps(self, images: np.ndarray) -> torch.Tensor:
+        """Every step's clip of one episode, each frame through the CNN once (the clips of
+        consecutive steps share ``F - 1`` frames): uint8 ``(N, H, W, 3)`` -> ``(N, dim)``."""
+        video = self.model.video
+        features = []
+        for start in range(0, len(images), self.batch_size * self.frames_per_clip):
+            chunk = torch.from_numpy(
+                np.array(images[start : start + self.batch_size * self.frames_per_clip])
             )
-            frames = (
-                x.round()
-                .clamp(0, 255)
-                .to(torch.uint8)
-                .permute(0, 2, 3, 1)
-                .reshape(*frames.shape[:2], size, size, 3)
-            )
-        return self.model.embed_video(frames)
+            features.append(video.frame_features(self._resized(chunk.to(self.device))))
+        frame_features = torch.cat(features)
+        index = torch.from_numpy(clip_indices(len(images), self.frames_per_clip))
+        out = [
+            video.clip_head(frame_features[index[start : start + self.batch_size]])
+            for start in range(0, len(index), self.batch_size)
+        ]
+        return F.normalize(torch.cat(out), dim=-1).float().cpu()
 
     def _text_batch(self, texts: list[str]) -> torch.Tensor:
         return self.model.embed_sentence(

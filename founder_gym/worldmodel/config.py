@@ -160,13 +160,13 @@ class Preset:
 PRESETS: dict[str, Preset] = {
     "tiny": Preset(
         WorldModelConfig(
-            cnn_depth=8, deter=64, hidden=64, stoch=8, classes=8, units=64, mlp_layers=1
+            cnn_depth=8, deter=64, hidden=64, stoch=16, classes=16, units=64, mlp_layers=1
         ),
         TrainConfig(
-            steps=400,
+            steps=800,
             batch_size=8,
             seq_len=8,
-            lr=1e-3,
+            lr=2e-3,
             log_every=10,
             video_every=0,
             checkpoint_every=100,
