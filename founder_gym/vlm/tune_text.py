@@ -191,7 +191,9 @@ def tune_text(
     on the captioned clips of ``datasets`` and save the whole model to ``out``.
 
     Returns the held-out text-side accuracy before and after and the anchors' mean cosine
-    to their base embeddings (also written to ``out`` + ``.json``).
+    to their base embeddings (also in ``out``'s metadata, ``text_tuned``). The resumable
+    checkpoint and the TensorBoard logs are kept in ``out`` + ``.tune/`` (the checkpoint is
+    removed once ``out`` is written).
 
     Raises:
         FileNotFoundError: no weights at ``base``.
@@ -279,7 +281,6 @@ def tune_text(
         }
     )
     save_mini(model, out, extra)
-    out.with_name(out.name + ".json").write_text(json.dumps(result, indent=2))
     shutil.rmtree(run / "checkpoint", ignore_errors=True)
     log.info("tuned the mini VLM's text side on %s: %s", sorted(tuned), result)
     return result
