@@ -103,3 +103,36 @@ def test_interrupted_training_resumes_to_the_same_weights(reach_dataset, tmp_pat
     for (name, x), y in zip(a.state_dict().items(), b.state_dict().values(), strict=True):
         torch.testing.assert_close(x, y, atol=2e-3, rtol=0, msg=name)
     assert not (train_module.checkpoint_dir(out) / "checkpoint").exists()
+
+
+def test_text_tuning_moves_only_the_text_side(reach_dataset, tmp_path):
+    from safetensors import safe_open
+
+    from founder_gym.cli.main import main
+    from founder_gym.vlm.mini import load_mini_model
+    from founder_gym.vlm.tune_text import TextTuneConfig, tune_text
+
+    base = train_mini(
+        [reach_dataset],
+        tmp_path / "base.safetensors",
+        TINY,
+        MiniTrainConfig(steps=40, batch_size=32),
+        progress=False,
+    )
+    config = TextTuneConfig(steps=60, batch_size=64, clips=512, log_every=20)
+    out = tmp_path / "tuned.safetensors"
+    result = tune_text([reach_dataset], out, base=base, config=config, progress=False)
+    assert result["heldout_text_accuracy_after"] > result["heldout_text_accuracy_before"]
+    assert result["anchor_cosine_to_base"] > 0.99  # other domains' texts stay put
+    before, _ = load_mini_model(base)
+    after, _ = load_mini_model(out)
+    for (name, a), b in zip(before.state_dict().items(), after.state_dict().values(), strict=True):
+        moved = not torch.equal(a, b)
+        assert moved == name.startswith("text_proj"), name
+    with safe_open(str(out), "pt") as f:
+        assert '"domains": ["reach"]' in f.metadata()["text_tuned"]
+    with pytest.raises(ValueError, match="at least one dataset"):
+        tune_text([], tmp_path / "none.safetensors", base=base)
+    args = ["vlm", "tune-text", str(reach_dataset.root), "--base", str(base), "--steps", "3"]
+    assert main([*args, "--out", str(tmp_path / "cli.safetensors")]) == 0
+    assert MiniVLM(tmp_path / "cli.safetensors").identity != MiniVLM(base).identity
