@@ -103,7 +103,7 @@ PRESETS: dict[str, BehaviorConfig] = {
     "tiny": BehaviorConfig(
         units=64,
         layers=2,
-        horizon=15,
+        horizon=15,  # DreamerV3's; 8 imagined steps moved the reach point too little
         actor_lr=1e-3,
         critic_lr=1e-3,
         critic_bins=41,

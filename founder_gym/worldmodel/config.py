@@ -158,6 +158,9 @@ class Preset:
 
 
 PRESETS: dict[str, Preset] = {
+    # tiny: the toy reach task learned in under a minute on 2 cores. A 16x16 stochastic
+    # state (8x8 carried less than the free-bits nat and never encoded the point) and a high
+    # learning rate: 800 steps reconstruct the point better than copying the last frame.
     "tiny": Preset(
         WorldModelConfig(
             cnn_depth=8, deter=64, hidden=64, stoch=16, classes=16, units=64, mlp_layers=1
