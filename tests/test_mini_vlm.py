@@ -119,7 +119,7 @@ def test_text_tuning_moves_only_the_text_side(reach_dataset, tmp_path):
         MiniTrainConfig(steps=40, batch_size=32),
         progress=False,
     )
-    config = TextTuneConfig(steps=60, batch_size=64, clips=512, log_every=20)
+    config = TextTuneConfig(steps=200, batch_size=64, clips=512, lr=3e-3, log_every=20)
     out = tmp_path / "tuned.safetensors"
     result = tune_text([reach_dataset], out, base=base, config=config, progress=False)
     assert result["heldout_text_accuracy_after"] > result["heldout_text_accuracy_before"]
@@ -134,5 +134,6 @@ def test_text_tuning_moves_only_the_text_side(reach_dataset, tmp_path):
     with pytest.raises(ValueError, match="at least one dataset"):
         tune_text([], tmp_path / "none.safetensors", base=base)
     args = ["vlm", "tune-text", str(reach_dataset.root), "--base", str(base), "--steps", "3"]
+    args += ["--clips", "256"]
     assert main([*args, "--out", str(tmp_path / "cli.safetensors")]) == 0
     assert MiniVLM(tmp_path / "cli.safetensors").identity != MiniVLM(base).identity

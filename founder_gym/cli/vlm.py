@@ -103,6 +103,7 @@ def _add_tune_text(vsub: argparse._SubParsersAction) -> None:
         "--anchor", nargs="*", default=[], help="datasets of other domains whose captions to keep"
     )
     q.add_argument("--steps", type=int, default=1500)
+    q.add_argument("--clips", type=int, default=8192, help="clips embedded once for training")
     q.add_argument("--seed", type=int, default=0)
     q.add_argument("--resume", action="store_true", help="continue from the checkpoint")
     q.set_defaults(func=_tune_text)
@@ -116,7 +117,7 @@ def _tune_text(args: argparse.Namespace, console: Console) -> int:
         [OfflineDataset(d) for d in args.datasets],
         args.out,
         base=args.base,
-        config=TextTuneConfig(steps=args.steps, seed=args.seed),
+        config=TextTuneConfig(steps=args.steps, clips=args.clips, seed=args.seed),
         anchor_datasets=[OfflineDataset(d) for d in args.anchor],
         resume=args.resume,
     )

@@ -299,6 +299,21 @@ REACH_SIDES: dict[str, tuple[tuple[str, ...], str]] = {
 REACH_DOTS = ("an orange dot", "a point", "a small marker", "a dot", "a yellow ball")
 REACH_GO = ("go to", "move to", "head for", "get to", "travel to", "reach")  # + place
 REACH_TAKE = ("move", "bring", "take", "steer", "push")  # + the dot + to + place
+# How people wrap an instruction; the words around it never change where it points.
+REACH_POLITE = (
+    "{}",
+    "{}",
+    "{}",
+    "please {}",
+    "{}, please",
+    "{} please",
+    "can you {}?",
+    "could you {}",
+    "try to {}",
+    "now {}",
+    "I want you to {}",
+    "your goal: {}",
+)
 
 
 def _reach_corner(vertical: str, horizontal: str, rng: np.random.Generator) -> str:
@@ -345,10 +360,13 @@ def _reach(s: np.ndarray, rng: np.random.Generator) -> str:
     dot = _pick(rng, REACH_DOTS)
     the_dot = "the " + dot.split(" ", 1)[1]
     form = int(rng.integers(3))
-    if form == 0:  # an instruction the clip fulfils, without an object
-        return f"move {place}" if direction else f"{_pick(rng, REACH_GO)} {place}"
+    if form == 0:  # an instruction the clip fulfils, without an object (or just the place)
+        verb = "move" if direction else _pick(rng, REACH_GO)
+        text = place if rng.random() < 0.3 else f"{verb} {place}"
+        return _pick(rng, REACH_POLITE).format(text)
     if form == 1:  # an instruction with the dot as its object
-        return f"{_pick(rng, REACH_TAKE)} {the_dot} {'' if direction else 'to '}{place}"
+        text = f"{_pick(rng, REACH_TAKE)} {the_dot} {'' if direction else 'to '}{place}"
+        return _pick(rng, REACH_POLITE).format(text)
     if direction:
         return f"{dot} {'sits' if still else 'moves'} {place}"
     where = "in" if place.endswith(("corner", "middle", "centre", "square", "arena")) else "at"
