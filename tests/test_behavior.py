@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import torch
@@ -203,7 +205,8 @@ def toy_run(tmp_path_factory):
     torch.manual_seed(0)
     train_world_model(data, root / "run", p.model, p.train, progress=False, evaluate_at_end=False)
     encode_dataset(root / "run", data, progress=False)
-    distance = grounding_preset("tiny").distance
+    # The square's episodes are shorter than the tiny preset's T (48, for reach episodes).
+    distance = replace(grounding_preset("tiny").distance, seq_len=16)
     train_distance(root / "run", distance, progress=False)
     return root / "run"
 
