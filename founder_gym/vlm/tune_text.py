@@ -53,6 +53,8 @@ class TextTuneConfig:
         weight_decay: AdamW weight decay.
         anchor_weight: weight of the anchor term (other domains' texts kept in place).
         clips: clips of the tuned datasets embedded once by the frozen video tower.
+        heldout_clips: held-out clips the accuracies before and after are measured on.
+        anchor_captions: captions drawn from each anchor dataset (other domains).
         holdout_every: every n-th episode is held out (the evaluation's clips).
         seed: seed of clip sampling and captions.
         log_every, checkpoint_every: steps between TensorBoard scalars / checkpoints.
@@ -64,13 +66,23 @@ class TextTuneConfig:
     weight_decay: float = 1e-4
     anchor_weight: float = 10.0
     clips: int = 8192
+    heldout_clips: int = 1024
+    anchor_captions: int = 256
     holdout_every: int = 10
     seed: int = 0
     log_every: int = 25
     checkpoint_every: int = 500
 
     def __post_init__(self) -> None:
-        for name in ("steps", "batch_size", "lr", "clips", "holdout_every", "log_every"):
+        for name in (
+            "steps",
+            "batch_size",
+            "lr",
+            "clips",
+            "heldout_clips",
+            "holdout_every",
+            "log_every",
+        ):
             if getattr(self, name) <= 0:
                 raise ValueError(f"TextTuneConfig.{name} must be > 0, got {getattr(self, name)}")
         if self.anchor_weight < 0 or self.checkpoint_every <= 0:
@@ -140,7 +152,11 @@ def embed_clips(
 
 
 def anchor_texts(
-    tuned: set[str], anchor_datasets: Sequence[OfflineDataset], per_dataset: int, seed: int
+    tuned: set[str],
+    anchor_datasets: Sequence[OfflineDataset],
+    per_dataset: int,
+    frames: int,
+    seed: int,
 ) -> list[str]:
     """Texts of the domains *not* tuned: the task table's prompts, the evaluation's
     paraphrases, and captions of clips of ``anchor_datasets`` (their own states)."""
@@ -155,8 +171,8 @@ def anchor_texts(
         for _ in range(per_dataset):
             episode = int(rng.integers(len(data)))
             state = data.privileged(episode)["state"]
-            start = int(rng.integers(0, max(1, len(state) - 8)))
-            texts.append(caption_clip(data.domain, state[start : start + 8], rng))
+            start = int(rng.integers(0, max(1, len(state) - frames)))
+            texts.append(caption_clip(data.domain, state[start : start + frames], rng))
     return list(dict.fromkeys(texts))
 
 
@@ -216,10 +232,9 @@ def tune_text(
     sentences = SentenceCache()
     rng = np.random.default_rng(config.seed)
     train = embed_clips(model, datasets, config.clips, "train", config.holdout_every, rng)
-    held = embed_clips(
-        model, datasets, max(256, config.clips // 8), "holdout", config.holdout_every, rng
-    )
-    anchors = anchor_texts(tuned, anchor_datasets, 256, config.seed)
+    held = embed_clips(model, datasets, config.heldout_clips, "holdout", config.holdout_every, rng)
+    frames = model.config.frames
+    anchors = anchor_texts(tuned, anchor_datasets, config.anchor_captions, frames, config.seed)
     anchor_sentences = sentences(anchors)
     with torch.no_grad():
         anchor_targets = original.embed_sentence(anchor_sentences)
