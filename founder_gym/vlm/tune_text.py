@@ -36,7 +36,12 @@ from founder_gym.tasks import TASKS
 from founder_gym.vlm.base import weights_hash
 from founder_gym.vlm.captions import caption_clip, caption_meaning
 from founder_gym.vlm.mini import MiniVLMModel, load_mini_model, save_mini
-from founder_gym.vlm.train_mini import MAX_LOGIT_SCALE, SentenceCache, contrastive_loss
+from founder_gym.vlm.train_mini import (
+    MAX_LOGIT_SCALE,
+    CaptionedClips,
+    SentenceCache,
+    contrastive_loss,
+)
 
 log = logging.getLogger("founder_gym")
 EMBED_CHUNK = 256
@@ -117,14 +122,9 @@ def embed_clips(
         ValueError: no episode of ``split`` is long enough for a clip.
     """
     frames = model.config.frames
-    pools = []
-    for d, data in enumerate(datasets):
-        ids = np.arange(len(data))
-        held = ids % holdout_every == holdout_every - 1
-        chosen = ids[held] if split == "holdout" else ids[~held]
-        pools += [(d, int(i)) for i in chosen if data.lengths[i] + 1 >= frames]
-    if not pools:
-        raise ValueError(f"no {split} episode of at least {frames} steps in the datasets")
+    # The same split and length rule as the mini VLM's own training (raises when empty).
+    sampler = CaptionedClips(datasets, frames, split, holdout_every, seed=0)
+    pools = [(d, int(i)) for d, pool in enumerate(sampler.pools) for i in pool]
     picks = [pools[int(i)] for i in rng.integers(len(pools), size=count)]
     videos, states, domains = [], [], []
     cache: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
