@@ -26,6 +26,7 @@ from founder_gym.tasks import get_task, resolve_domain
 from founder_gym.vlm import load_vlm
 from founder_gym.vlm.mini import MiniConfig
 from founder_gym.vlm.train_mini import MiniTrainConfig, train_mini
+from tests.reach_rollouts import final_distance as reach_final_distance
 
 ENV = {"image_size": 32, "point_radius": 0.35}
 TASK = "reach-top-left"
@@ -73,19 +74,7 @@ def corner_video(size=32):
 
 
 def final_distance(agent, episodes=4, steps=60, seed=0):
-    env = gym.vector.SyncVectorEnv([lambda: gym.make(get_task(TASK).env_id, **ENV)] * episodes)
-    obs, _ = env.reset(seed=seed)
-    state, start = None, np.ones(episodes, bool)
-    rng = np.random.default_rng(seed)
-    for _ in range(steps):
-        if agent is None:
-            action = rng.uniform(-1, 1, (episodes, 2)).astype(np.float32)
-        else:
-            action, state = agent.predict(obs, state, start, deterministic=True)
-        obs, _, term, trunc, _ = env.step(action)
-        start = term | trunc
-    target = np.array([-0.7, 0.7])
-    return float(np.linalg.norm(obs["state"][:, :2] - target, axis=1).mean())
+    return reach_final_distance(agent, "top-left", episodes, steps, seed, ENV)
 
 
 def test_prompts_give_policies_that_reach_the_corner(trained, tmp_path):

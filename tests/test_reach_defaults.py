@@ -8,15 +8,13 @@ pretraining stage must report itself healthy.
 
 from __future__ import annotations
 
-import gymnasium as gym
-import numpy as np
 import pytest
 
 from founder_gym.agents.founder import Founder
 from founder_gym.cli.main import main
-from founder_gym.envs.reach import TARGETS
 from founder_gym.eval.doctor import run_health
-from founder_gym.tasks import TASKS, get_task
+from founder_gym.tasks import TASKS
+from tests.reach_rollouts import final_distance as reach_final_distance
 
 # target -> a wording of it that is in no task-table prompt (checked below)
 PROMPTS = {
@@ -40,19 +38,7 @@ def defaults_run(tmp_path_factory):
 
 def final_distance(agent, target: str, seed: int = 3) -> float:
     """Mean distance to ``target`` after ``STEPS`` steps (``agent`` None: uniform random)."""
-    env_id = get_task(f"reach-{target}").env_id
-    env = gym.vector.SyncVectorEnv([lambda: gym.make(env_id)] * EPISODES)
-    obs, _ = env.reset(seed=seed)
-    state, start = None, np.ones(EPISODES, bool)
-    rng = np.random.default_rng(seed)
-    for _ in range(STEPS):
-        if agent is None:
-            action = rng.uniform(-1, 1, (EPISODES, 2)).astype(np.float32)
-        else:
-            action, state = agent.predict(obs, state, start, deterministic=True)
-        obs, _, term, trunc, _ = env.step(action)
-        start = term | trunc
-    return float(np.linalg.norm(obs["state"][:, :2] - np.asarray(TARGETS[target]), axis=1).mean())
+    return reach_final_distance(agent, target, EPISODES, STEPS, seed)
 
 
 def test_prompts_are_not_the_task_tables():
