@@ -5,7 +5,8 @@ and its imports (``import x`` and ``from x import y``, module-level and function
 relative ones resolved) are compared with the layering of the pipeline:
 
 - ground floor: ``common`` (imports nothing of ``founder_gym`` outside ``common``);
-- lower floor: the stages ``envs -> data -> vlm -> worldmodel -> grounding -> behavior``
+- lower floor: the stages ``envs -> experts -> data -> vlm -> worldmodel -> grounding ->
+  behavior``
   (each may import the stages to its left, never one to its right) and the top-level
   modules ``tasks``, ``registry`` and ``reports``;
 - ``methods`` (the reward methods; the folder may not exist yet);
@@ -29,7 +30,7 @@ PACKAGE = "founder_gym"
 PACKAGE_DIR = Path(__file__).resolve().parents[1] / PACKAGE
 REPO_DIR = PACKAGE_DIR.parent
 
-STAGES = ("envs", "data", "vlm", "worldmodel", "grounding", "behavior")
+STAGES = ("envs", "experts", "data", "vlm", "worldmodel", "grounding", "behavior")
 LOWER_TOP_LEVEL = ("tasks", "registry", "reports")
 METHODS = "methods"
 TOP = ("agents", "baselines", "eval", "cli", "demo")
@@ -269,7 +270,8 @@ def test_common_imports_only_common(imports):
 
 
 def test_stage_order(imports):
-    """Rule 3: envs -> data -> vlm -> worldmodel -> grounding -> behavior; never rightwards."""
+    """Rule 3: envs -> experts -> data -> vlm -> worldmodel -> grounding -> behavior; never
+    rightwards."""
     order = {stage: k for k, stage in enumerate(STAGES)}
     violations = [
         f"{i} ({floor(i.module)} may not import the later stage {floor(i.target)})"

@@ -10,7 +10,7 @@ import time
 import numpy as np
 import pytest
 
-from founder_gym.data.collect import collect
+from founder_gym.data.collect import ExpertSource, collect
 from founder_gym.data.dataset import OfflineDataset
 from founder_gym.data.policies import CorrelatedRandomPolicy, PolicyConfig
 from founder_gym.data.recipes import Part, recipe
@@ -28,24 +28,47 @@ FAMILIES = {
 }
 
 
+def _actor_stages(folder, task, state_dim, action_dim):
+    from founder_gym.experts.sac import Actor
+    from founder_gym.experts.store import STAGES, save_actor
+
+    for stage in STAGES:
+        record = {"algorithm": "sac", "task": task, "state_dim": state_dim}
+        record |= {"action_dim": action_dim, "hidden": [16], "log_std_bounds": [-5.0, 2.0]}
+        record |= {"env_steps": 0, "fraction": 1.0}
+        actor = Actor(state_dim, action_dim, (16,), (-5.0, 2.0))
+        save_actor(actor, record, folder / f"{task}-{stage}.safetensors")
+    return folder
+
+
 @pytest.mark.parametrize("policy", ["random", "explore", "expert"])
 @pytest.mark.parametrize("domain", sorted(FAMILIES))
 def test_collect_every_family_and_policy(tmp_path, domain, policy):
     task = FAMILIES[domain]
-    report = collect(domain, [Part(policy, task, 1)], tmp_path / "ds", config=TINY, progress=False)
+    experts = ExpertSource()
+    if policy == "expert" and domain == "cheetah":  # untrained stand-ins for the shipped actors
+        experts = ExpertSource(str(_actor_stages(tmp_path / "experts", task, 17, 6)))
+    report = collect(
+        domain,
+        [Part(policy, task, 1)],
+        tmp_path / "ds",
+        config=TINY,
+        progress=False,
+        experts=experts,
+    )
     assert report.episodes_written == 1
     data = OfflineDataset(tmp_path / "ds")
     assert data.domain == domain and len(data) == 1
-    assert data.source(0) == {"policy": policy, "task": task}
+    assert {k: data.source(0)[k] for k in ("policy", "task")} == {"policy": policy, "task": task}
     images = data.images(0)
     assert images.dtype == np.uint8 and images.shape[1:] == (64, 64, 3) and images.std() > 0
     privileged = data.privileged(0)
     for other in (t for t in privileged if t.startswith("reward/")):
         assert privileged[other].shape == (data.lengths[0] + 1,)
     assert len([k for k in privileged if k.startswith("reward/")]) >= 3  # every task of the domain
-    if policy != "random":  # weights-only storage: safetensors plus a JSON record, no zip
+    if policy == "explore":  # weights-only storage: safetensors plus a JSON record, no zip
         experts = tmp_path / "ds" / "experts"
-        name = f"{task}-{'explore' if policy == 'explore' else 'expert'}"
+        name = f"{task}-explore"
         assert sorted(p.name for p in experts.iterdir()) == [f"{name}.json", f"{name}.safetensors"]
 
 

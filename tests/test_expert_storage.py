@@ -88,9 +88,9 @@ def test_the_hostile_payload_does_run_when_unpickled(tmp_path):
 
 def test_resuming_from_a_hostile_zip_runs_nothing(tmp_path):
     out, marker = tmp_path / "ds", tmp_path / "pwned"
-    legacy = _hostile_zip(out / "experts" / f"{TASK}-expert.zip", marker)
+    legacy = _hostile_zip(out / "experts" / f"{TASK}-explore.zip", marker)
     with pytest.raises(CheckpointError, match=f"{legacy.name}.*policy.pth"):
-        collect("reach", [Part("expert", TASK, 50)], out, config=TINY, progress=False)
+        collect("reach", [Part("explore", TASK, 50)], out, config=TINY, progress=False)
     assert not marker.exists()
 
 
@@ -104,18 +104,18 @@ def test_prompt_video_from_a_hostile_zip_runs_nothing(tmp_path):
 
 def test_a_pickle_named_safetensors_is_refused(tmp_path):
     out, marker = tmp_path / "ds", tmp_path / "pwned"
-    path = out / "experts" / f"{TASK}-expert.safetensors"
+    path = out / "experts" / f"{TASK}-explore.safetensors"
     path.parent.mkdir(parents=True)
     path.write_bytes(pickle.dumps(_TouchOnUnpickle(marker)))
     with pytest.raises(CheckpointError, match=f"{path.name}: not a readable expert safetensors"):
-        collect("reach", [Part("expert", TASK, 50)], out, config=TINY, progress=False)
+        collect("reach", [Part("explore", TASK, 50)], out, config=TINY, progress=False)
     assert not marker.exists()
 
 
 def test_collected_expert_resumes_with_its_weights_and_timesteps(tmp_path):
     out = tmp_path / "ds"
-    collect("reach", [Part("expert", TASK, FIRST_STEPS)], out, config=TINY, progress=False)
-    path = out / "experts" / f"{TASK}-expert.safetensors"
+    collect("reach", [Part("explore", TASK, FIRST_STEPS)], out, config=TINY, progress=False)
+    path = out / "experts" / f"{TASK}-explore.safetensors"
     record = json.loads(path.with_suffix(".json").read_text())
     assert (record["format"], record["algorithm"]) == (1, "sac")
     assert record["num_timesteps"] >= FIRST_STEPS
@@ -134,7 +134,7 @@ def test_collected_expert_resumes_with_its_weights_and_timesteps(tmp_path):
     assert torch.equal(adam["exp_avg"], saved["optimizer/critic/0/exp_avg"])
     assert torch.equal(model.log_ent_coef.detach(), saved["log_ent_coef"])
     # A second run of the collection continues the count rather than restarting it.
-    collect("reach", [Part("expert", TASK, FIRST_STEPS + MORE_STEPS)], out, config=TINY)
+    collect("reach", [Part("explore", TASK, FIRST_STEPS + MORE_STEPS)], out, config=TINY)
     resumed = json.loads(path.with_suffix(".json").read_text())
     assert resumed["num_timesteps"] >= record["num_timesteps"] + MORE_STEPS
     assert not list(path.parent.glob(".*.tmp")) and not path.with_suffix(".zip").exists()
@@ -158,7 +158,7 @@ def test_ppo_expert_round_trip(tmp_path):
 
 
 def test_legacy_zip_resumes_from_its_policy_weights_only(tmp_path):
-    legacy = tmp_path / "ds" / "experts" / f"{TASK}-expert.zip"
+    legacy = tmp_path / "ds" / "experts" / f"{TASK}-explore.zip"
     legacy.parent.mkdir(parents=True)
     old = _sac()
     old.save(legacy)
@@ -167,7 +167,7 @@ def test_legacy_zip_resumes_from_its_policy_weights_only(tmp_path):
     _assert_same_tensors(model.policy.state_dict(), sb3_policy_weights(legacy))
     assert model.num_timesteps == old.num_timesteps
     with pytest.warns(UserWarning, match="legacy SB3 zip"):
-        collect("reach", [Part("expert", TASK, 50)], tmp_path / "ds", config=TINY, progress=False)
+        collect("reach", [Part("explore", TASK, 50)], tmp_path / "ds", config=TINY, progress=False)
     record, _ = read_expert(legacy.with_suffix(".safetensors"))
     assert record["num_timesteps"] >= old.num_timesteps + 50
 

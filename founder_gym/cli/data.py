@@ -25,7 +25,16 @@ def _add_collect(sub: argparse._SubParsersAction) -> None:
         help="a named mixture, e.g. cpu-small-cheetah (overrides --policy/--task/--steps)",
     )
     p.add_argument("--out", required=True, help="dataset directory (created, or resumed)")
-    p.add_argument("--workers", type=int, default=1, help="collector processes")
+    p.add_argument("--workers", type=int, default=1, help="collector (render) processes")
+    p.add_argument(
+        "--experts",
+        help="folder of {task}-{stage}.safetensors experts (default: the shipped experts)",
+    )
+    p.add_argument(
+        "--train-experts",
+        action="store_true",
+        help="train the domain's RL experts on the state first (DIR/experts/runs/, resumable)",
+    )
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(func=_collect)
 
@@ -52,7 +61,7 @@ def _add_dataset(sub: argparse._SubParsersAction) -> None:
 
 
 def _collect(args: argparse.Namespace, console: Console) -> int:
-    from founder_gym.data.collect import collect
+    from founder_gym.data.collect import ExpertSource, collect
     from founder_gym.data.recipes import Part, recipe
     from founder_gym.data.storage import steps_by_source
     from founder_gym.tasks import tasks_of_domain
@@ -71,7 +80,17 @@ def _collect(args: argparse.Namespace, console: Console) -> int:
             console.print(f"{args.out} already holds {sum(held.values())} steps (>= {args.steps})")
             return 0
         parts = [Part(args.policy, task, args.steps - others)]
-    report = collect(args.domain, parts, args.out, workers=args.workers, seed=args.seed)
+    if args.experts and args.train_experts:
+        raise SystemExit("collect: give --experts DIR or --train-experts, not both")
+    report = collect(
+        args.domain,
+        parts,
+        args.out,
+        workers=args.workers,
+        seed=args.seed,
+        experts=ExpertSource(args.experts),
+        train_experts=args.train_experts,
+    )
     console.print(
         f"wrote {report.episodes_written} episodes, {report.steps_written} steps in "
         f"{report.seconds:.0f} s ({report.steps_per_second:.0f} frames/s); "

@@ -6,6 +6,7 @@ Subcommands:
     tour         a random policy on every task
     collect      collect a reward-free offline dataset (random, explore, expert, recipes)
     dataset      info, view or import-genrl a dataset
+    expert       train, evaluate, export or list the privileged experts
     embed        cache the VLM clip embeddings of every dataset step
     vlm          train or evaluate the mini VLM, or train a text-to-video aligner
     pretrain     pretrain the world model (wm), mapping or distance predictor
@@ -21,7 +22,7 @@ Subcommands:
     prompt-video render an 8-frame prompt video of a saved expert
 
 ``tasks``, ``demo`` and ``tour`` live here; every stage's commands live in a module of
-``founder_gym.cli`` with an ``add_commands`` function: ``data`` (collect, dataset), ``vlm``
+``founder_gym.cli`` with an ``add_commands`` function: ``data`` (collect, dataset), ``expert`` (expert), ``vlm``
 (embed, vlm), ``worldmodel`` (pretrain wm, encode), ``grounding`` (pretrain mapping, pretrain
 distance), ``agents`` (learn), ``baselines`` (baseline), ``eval`` (evaluate, compare,
 reward-eval, prompt-set, report, prompt-video) and ``doctor`` (doctor).
@@ -40,7 +41,7 @@ from pathlib import Path
 
 from rich.console import Console
 
-from founder_gym.cli import agents, baselines, data, doctor, grounding, vlm, worldmodel
+from founder_gym.cli import agents, baselines, data, doctor, expert, grounding, vlm, worldmodel
 from founder_gym.cli import eval as evaluation
 
 PIPED_WIDTH = 160
@@ -88,6 +89,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     _add_main_commands(sub)
     data.add_commands(sub)
+    expert.add_commands(sub)
     vlm.add_commands(sub)
     # `pretrain` is shared: the world-model and grounding stages both register on it.
     pretrain = sub.add_parser("pretrain", help="pretrain a FOUNDER stage offline")

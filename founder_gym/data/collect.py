@@ -3,10 +3,17 @@
 Every part (policy, task, transitions) is cut into jobs; jobs run in this process or in
 ``workers`` processes, and every finished episode is written by this process alone (so
 episode ids stay contiguous). Rerunning the same command after an interruption counts what
-each source already holds and collects only the rest; expert training continues from its
-last checkpoint, ``experts/{task}-{kind}.safetensors`` with its ``.json`` record (read
-weights-only, see :func:`founder_gym.data.policies.save_sb3_expert`; a legacy ``.zip``
-there is never unpickled).
+each source already holds and collects only the rest.
+
+- ``random`` and ``expert`` parts are split across the workers. Expert episodes come from
+  the shipped experts (or ``experts_dir``) at stages of increasing competence with action
+  noise (:mod:`founder_gym.data.expert_rollout`); ``train_experts`` first trains the
+  domain's RL experts on the state into ``DATASET/experts/runs/`` (resumable) and records
+  from their snapshots.
+- ``explore`` parts train an RND-rewarded SAC while recording; its checkpoint,
+  ``experts/{task}-explore.safetensors`` with its ``.json`` record, is read weights-only
+  (see :func:`founder_gym.data.policies.save_sb3_expert`; a legacy ``.zip`` there is never
+  unpickled).
 """
 
 from __future__ import annotations
@@ -25,11 +32,13 @@ import gymnasium as gym
 from tqdm import tqdm
 
 from founder_gym.data.episode import Episode
+from founder_gym.data.expert_rollout import ExpertMix, run_expert
 from founder_gym.data.experts import EXPERT_SUFFIX
 from founder_gym.data.policies import PolicyConfig, run_random, run_sb3
 from founder_gym.data.recipes import Part
 from founder_gym.data.recorder import EpisodeRecorder
 from founder_gym.data.storage import DatasetWriter, steps_by_source
+from founder_gym.experts.load import load_expert
 from founder_gym.tasks import get_task, tasks_of_domain
 
 POLICIES = ("random", "explore", "expert")
@@ -89,7 +98,7 @@ def plan_jobs(
             continue
         # A fresh seed per resume round, so resumed random episodes are new ones.
         base = zlib.crc32(f"{seed}/{part.policy}/{part.task}/{existing.get(key, 0)}".encode())
-        pieces = workers if part.policy == "random" else 1
+        pieces = 1 if part.policy == "explore" else workers  # explore trains one model
         share = -(-missing // pieces)
         for chunk in range(pieces):
             steps = min(share, missing - chunk * share)
@@ -98,34 +107,58 @@ def plan_jobs(
     return jobs
 
 
+@dataclass(frozen=True)
+class ExpertSource:
+    """Where expert episodes come from: ``folder`` of ``{task}-{stage}.safetensors`` files
+    (None: the shipped experts) and the stage/noise ``mix``."""
+
+    folder: str | None = None
+    mix: ExpertMix = field(default_factory=ExpertMix)
+
+
 def run_job(
     job: Job,
     out: Path,
     sink: Callable[[Episode], None],
     config: PolicyConfig,
     env_kwargs: dict[str, Any] | None = None,
+    experts: ExpertSource | None = None,
 ) -> None:
     """Collect one job, handing each finished episode to ``sink``."""
     part = job.part
     env = gym.make(get_task(part.task).env_id, all_tasks=True, **(env_kwargs or {}))
     source = {"policy": part.policy, "task": part.task}
     recorder = EpisodeRecorder(env.unwrapped, source, sink)
+    experts = experts or ExpertSource()
     try:
         if part.policy == "random":
             run_random(recorder, job.steps, config, job.seed)
+        elif part.policy == "expert":
+            run_expert(recorder, job.steps, experts.mix, job.seed, experts.folder)
         else:
-            kind = "explore" if part.policy == "explore" else "expert"
-            model_path = out / EXPERTS_DIR / f"{part.task}-{kind}{EXPERT_SUFFIX}"
-            run_sb3(
-                recorder,
-                job.steps,
-                config,
-                job.seed,
-                model_path,
-                intrinsic=part.policy == "explore",
-            )
+            model_path = out / EXPERTS_DIR / f"{part.task}-explore{EXPERT_SUFFIX}"
+            run_sb3(recorder, job.steps, config, job.seed, model_path, intrinsic=True)
     finally:
         recorder.close()
+
+
+def train_domain_experts(parts: list[Part], out: Path, progress: bool = True) -> str:
+    """Train (or finish) the RL expert of every trained-expert task of ``parts`` in
+    ``out/experts/runs/{task}`` with its step budget and export its stages to
+    ``out/experts``; returns that folder (for :class:`ExpertSource`)."""
+    from founder_gym.experts.config import TASK_STEPS, preset
+    from founder_gym.experts.load import expert_kind
+    from founder_gym.experts.store import export_stages
+    from founder_gym.experts.train import train_expert
+
+    folder = out / EXPERTS_DIR
+    for task in dict.fromkeys(p.task for p in parts if p.policy == "expert"):
+        if expert_kind(task) != "trained":
+            continue
+        run = folder / "runs" / task
+        train_expert(task, run, preset("small", steps=TASK_STEPS[task]), progress=progress)
+        export_stages(run, task, folder, half=False)
+    return str(folder)
 
 
 def _worker(
@@ -135,6 +168,7 @@ def _worker(
     channel: mp.Queue,
     parent: int,
     env_kwargs: dict[str, Any] | None,
+    experts: ExpertSource | None,
 ) -> None:
     import torch
 
@@ -146,7 +180,7 @@ def _worker(
             os._exit(1)
         channel.put(("episode", episode))
 
-    run_job(job, out, sink, config, env_kwargs)
+    run_job(job, out, sink, config, env_kwargs, experts)
     channel.put(("done", job.chunk))
 
 
@@ -160,14 +194,19 @@ def collect(
     config: PolicyConfig | None = None,
     progress: bool = True,
     env_kwargs: dict[str, Any] | None = None,
+    experts: ExpertSource | None = None,
+    train_experts: bool = False,
 ) -> CollectReport:
     """Collect ``parts`` into the dataset at ``out`` (created, or resumed).
 
     ``env_kwargs`` go to every ``gym.make`` (e.g. ``{"image_size": 32}`` for small images;
-    the dataset's ``image_size`` must match).
+    the dataset's ``image_size`` must match). ``experts`` says where expert episodes come
+    from (default: the shipped experts); ``train_experts`` trains them first (see
+    :func:`train_domain_experts`).
 
     Raises:
         ValueError: a bad part, worker count, or a dataset of another domain at ``out``.
+        CheckpointError: an expert part whose expert file is missing or unreadable.
     """
     config = config or PolicyConfig()
     if workers < 1:
@@ -180,7 +219,13 @@ def collect(
     action_space = probe.action_space
     probe.close()
     writer = DatasetWriter.open(out, domain, image_size, action_space)
+    experts = experts or ExpertSource()
+    if train_experts:
+        experts = ExpertSource(train_domain_experts(parts, out, progress), experts.mix)
     jobs = plan_jobs(parts, steps_by_source(out), workers, seed)
+    for job in jobs:  # a missing expert file fails here, before any worker starts
+        if job.part.policy == "expert":
+            load_expert(job.part.task, "final", folder=experts.folder)
     report = CollectReport()
     start = time.perf_counter()
     bar = tqdm(
@@ -200,9 +245,9 @@ def collect(
     try:
         if workers == 1:
             for job in jobs:
-                run_job(job, out, write, config, env_kwargs)
+                run_job(job, out, write, config, env_kwargs, experts)
         else:
-            _run_parallel(jobs, out, config, workers, write, env_kwargs)
+            _run_parallel(jobs, out, config, workers, write, env_kwargs, experts)
     finally:
         bar.close()
     report.seconds = time.perf_counter() - start
@@ -218,6 +263,7 @@ def _run_parallel(
     workers: int,
     write: Callable[[Episode], None],
     env_kwargs: dict[str, Any] | None = None,
+    experts: ExpertSource | None = None,
 ) -> None:
     context = mp.get_context("spawn")
     channel = context.Queue(maxsize=4 * workers)
@@ -230,7 +276,7 @@ def _run_parallel(
                 job = pending.pop(0)
                 proc = context.Process(
                     target=_worker,
-                    args=(job, out, config, channel, parent, env_kwargs),
+                    args=(job, out, config, channel, parent, env_kwargs, experts),
                     daemon=True,
                 )
                 proc.start()

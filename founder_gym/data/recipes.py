@@ -1,9 +1,12 @@
 """Named dataset mixtures: what ``founder-gym collect DOMAIN --recipe NAME`` collects.
 
 ``cpu-small-{domain}``: sized to collect in well under an hour on a 2-core machine. For DMC
-about 100k transitions: a sixth correlated random, a sixth RND exploration, two thirds the
-training runs of SAC experts on the domain's tasks (the paper's task subsets; cheetah adds
-stand so that both demo prompts have data).
+about 100k transitions: a sixth correlated random, a sixth RND exploration, two thirds
+expert episodes of the domain's tasks (the paper's task subsets; cheetah adds stand so that
+both demo prompts have data), recorded from the shipped experts' early, middle and final
+snapshots with action noise (a training buffer's spread, see
+:mod:`founder_gym.data.expert_rollout`). Kitchen and Crafter record every task's scripted
+expert the same way.
 
 ``paper-{domain}``: the paper's composition and sizes (its appendix table "Datasets
 composition"; Plan2Explore data is collected by the RND explorer here), for a bigger machine.
@@ -32,6 +35,15 @@ _EXPERT_TASKS_SMALL: dict[str, tuple[str, ...]] = {
     "stickman": ("stand", "walk", "run"),
     "quadruped": ("stand", "walk", "run"),
 }
+_KITCHEN_TASKS = ("light", "slide", "microwave", "burner", "kettle")
+_CRAFTER_TASKS = (
+    "hunt-cow",
+    "chop-trees",
+    "drink-water",
+    "collect-sapling",
+    "place-table",
+    "defeat-zombie",
+)
 _PAPER: dict[str, tuple[tuple[str, int], ...]] = {
     "cheetah": (("run", 820_000),),
     "walker": (("stand", 500_000), ("walk", 500_000), ("run", 500_000)),
@@ -58,20 +70,17 @@ def _small(domain: str) -> tuple[Part, ...]:
             Part("explore", first, sixth),
             *(Part("expert", f"{domain}-{t}", expert) for t in tasks),
         )
-    if domain == "kitchen":  # about 40 steps/s with pixels: 30k transitions
+    if domain == "kitchen":  # about 40 rendered steps/s per worker: 42k transitions
         return (
             Part("random", "kitchen-microwave", 6_000),
             Part("explore", "kitchen-microwave", 6_000),
-            Part("expert", "kitchen-microwave", 6_000),
-            Part("expert", "kitchen-slide", 6_000),
-            Part("expert", "kitchen-light", 6_000),
+            *(Part("expert", f"kitchen-{t}", 6_000) for t in _KITCHEN_TASKS),
         )
     if domain == "crafter":
         return (
-            Part("random", "crafter-hunt-cow", 30_000),
-            Part("explore", "crafter-hunt-cow", 30_000),
-            Part("expert", "crafter-chop-trees", 20_000),
-            Part("expert", "crafter-drink-water", 20_000),
+            Part("random", "crafter-hunt-cow", 20_000),
+            Part("explore", "crafter-hunt-cow", 20_000),
+            *(Part("expert", f"crafter-{t}", 10_000) for t in _CRAFTER_TASKS),
         )
     if domain == "reach":
         return (

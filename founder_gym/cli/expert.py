@@ -1,0 +1,108 @@
+"""CLI commands of the privileged experts: ``expert train|eval|export|list``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from rich.console import Console
+from rich.table import Table
+
+DEFAULT_RUNS = Path("runs") / "experts"
+
+
+def add_commands(sub: argparse._SubParsersAction) -> None:
+    """Register ``founder-gym expert ...``."""
+    p = sub.add_parser("expert", help="train, evaluate and export the privileged experts")
+    esub = p.add_subparsers(dest="expert_command", required=True)
+
+    q = esub.add_parser("train", help="train a task's SAC expert on the state (no rendering)")
+    q.add_argument("task", help="e.g. walker-run")
+    q.add_argument("--steps", type=int, help="env steps (default: the task's budget)")
+    q.add_argument("--algo", default="sac", choices=("sac",), help="training algorithm")
+    q.add_argument("--preset", default="small", help="tiny, small or paper")
+    q.add_argument("--run", help=f"run directory (default: {DEFAULT_RUNS}/TASK); resumed")
+    q.add_argument("--seed", type=int, default=0)
+    q.set_defaults(func=_train)
+
+    q = esub.add_parser("eval", help="score an expert with the task's ground-truth reward")
+    q.add_argument("task")
+    q.add_argument("--episodes", type=int, default=10)
+    q.add_argument("--expert", help="an expert .safetensors file (default: the shipped one)")
+    q.add_argument("--stage", default="final", help="early, middle or final (shipped experts)")
+    q.add_argument("--noise", type=float, default=0.0, help="action noise (see expert docs)")
+    q.add_argument("--seed", type=int, default=0)
+    q.set_defaults(func=_eval)
+
+    q = esub.add_parser("export", help="copy a run's early/middle/final snapshots as experts")
+    q.add_argument("task")
+    q.add_argument("--run", help=f"run directory (default: {DEFAULT_RUNS}/TASK)")
+    q.add_argument("--out", help="folder (default: the package's shipped experts)")
+    q.set_defaults(func=_export)
+
+    q = esub.add_parser("list", help="the shipped experts and what they score")
+    q.set_defaults(func=_list)
+
+
+def _train(args: argparse.Namespace, console: Console) -> int:
+    from founder_gym.experts.config import TASK_STEPS, ExpertConfig, preset
+    from founder_gym.experts.train import CONFIG_FILE, train_expert
+
+    run = Path(args.run) if args.run else DEFAULT_RUNS / args.task
+    saved = run / CONFIG_FILE
+    if saved.exists():  # resume with the run's own settings; only the step budget may grow
+        config = ExpertConfig.from_json(json.loads(saved.read_text())["config"])
+        if args.steps is not None:
+            config = preset("small", **{**config.to_json(), "steps": args.steps})
+    else:
+        steps = args.steps or TASK_STEPS.get(args.task)
+        config = preset(args.preset, steps=steps, algorithm=args.algo)
+    report = train_expert(args.task, run, config, seed=args.seed)
+    console.print(
+        f"{args.task}: {report.steps} steps ({report.seconds:.0f} s this call) in {run}; "
+        f"final eval return {report.eval_return}, normalized {report.eval_normalized}"
+    )
+    return 0
+
+
+def _eval(args: argparse.Namespace, console: Console) -> int:
+    from founder_gym.experts.evaluate import evaluate_expert
+    from founder_gym.experts.load import load_expert
+
+    expert = load_expert(args.task, args.stage, args.noise, path=args.expert)
+    score = evaluate_expert(expert, args.task, args.episodes, seed=args.seed)
+    console.print(
+        f"{args.episodes} episodes: mean return {score.mean_return:.1f}, "
+        f"success rate {score.success_rate:.2f}"
+    )
+    print(score.line())  # the last line, plain for scripts
+    return 0
+
+
+def _export(args: argparse.Namespace, console: Console) -> int:
+    from founder_gym.experts.store import export_stages, shipped_dir
+
+    run = Path(args.run) if args.run else DEFAULT_RUNS / args.task
+    for path in export_stages(run, args.task, args.out or shipped_dir()):
+        console.print(f"wrote {path}")
+    return 0
+
+
+def _list(args: argparse.Namespace, console: Console) -> int:
+    from founder_gym.experts.store import shipped_dir
+
+    table = Table(title=f"shipped experts ({shipped_dir()})")
+    for column in ("expert", "algorithm", "env steps", "eval return", "normalized"):
+        table.add_column(column)
+    for path in sorted(shipped_dir().glob("*.json")):
+        r = json.loads(path.read_text())
+        table.add_row(
+            path.stem,
+            r["algorithm"],
+            str(r["env_steps"]),
+            f"{r.get('eval_return', float('nan')):.1f}",
+            f"{r.get('eval_normalized', float('nan')):.2f}",
+        )
+    console.print(table)
+    return 0

@@ -1,0 +1,143 @@
+"""Settings of privileged expert training (:mod:`founder_gym.experts.train`).
+
+``ExpertConfig`` holds soft actor-critic's hyper-parameters and the run's bookkeeping;
+:data:`TASK_STEPS` is the env-step budget each shipped expert was trained with.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+from founder_gym.common.presets import choose
+
+ALGORITHMS = ("sac",)
+
+
+@dataclass(frozen=True)
+class ExpertConfig:
+    """Soft actor-critic on the privileged state.
+
+    Attributes:
+        algorithm: ``"sac"``.
+        steps: env (agent) steps of the run.
+        hidden: hidden layer sizes of the actor and of each critic.
+        critics: critics in the ensemble (the target is their minimum).
+        batch_size: minibatch size of an update.
+        actor_lr, critic_lr, alpha_lr: Adam learning rates.
+        gamma: discount.
+        tau: Polyak rate of the target critics.
+        init_alpha: initial entropy temperature.
+        target_entropy_scale: target entropy is ``-scale * action_dim``.
+        learning_starts: uniform-random steps before the first update.
+        updates_per_step: gradient updates per env step.
+        log_std_bounds: range of the actor's log standard deviation.
+        checkpoint_every: env steps between resumable checkpoints (replay chunk size).
+        snapshots: fractions of ``steps`` at which a permanent expert snapshot is kept
+            (policies of increasing competence, for recording a training buffer's spread).
+        eval_episodes: episodes of the deterministic policy scored at each snapshot.
+        torch_threads: intra-op threads (1: two runs share two cores without contention).
+    """
+
+    algorithm: str = "sac"
+    steps: int = 500_000
+    hidden: tuple[int, ...] = (256, 256)
+    critics: int = 2
+    batch_size: int = 256
+    actor_lr: float = 3e-4
+    critic_lr: float = 3e-4
+    alpha_lr: float = 3e-4
+    gamma: float = 0.99
+    tau: float = 0.005
+    init_alpha: float = 0.1
+    target_entropy_scale: float = 1.0
+    learning_starts: int = 5_000
+    updates_per_step: int = 1
+    log_std_bounds: tuple[float, float] = (-5.0, 2.0)
+    checkpoint_every: int = 25_000
+    snapshots: tuple[float, ...] = (0.1, 0.25, 0.5, 1.0)
+    eval_episodes: int = 5
+    torch_threads: int = 1
+
+    def __post_init__(self) -> None:
+        if self.algorithm not in ALGORITHMS:
+            raise ValueError(f"unknown expert algorithm {self.algorithm!r}; known: {ALGORITHMS}")
+        for name in ("steps", "batch_size", "critics", "checkpoint_every", "torch_threads"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name} must be a positive int, got {value!r}")
+        if self.learning_starts < 0 or self.updates_per_step < 1:
+            raise ValueError(
+                f"learning_starts must be >= 0 and updates_per_step >= 1, got "
+                f"{self.learning_starts} and {self.updates_per_step}"
+            )
+        if not self.hidden or any(n < 1 for n in self.hidden):
+            raise ValueError(f"hidden must be positive layer sizes, got {self.hidden}")
+        if not all(0.0 < f <= 1.0 for f in self.snapshots) or list(self.snapshots) != sorted(
+            set(self.snapshots)
+        ):
+            raise ValueError(
+                f"snapshots must be increasing fractions in (0, 1], got {self.snapshots}"
+            )
+        if not 0.0 < self.tau <= 1.0 or not 0.0 <= self.gamma < 1.0:
+            raise ValueError(
+                f"tau must be in (0, 1] and gamma in [0, 1), got {self.tau}, {self.gamma}"
+            )
+
+    def to_json(self) -> dict:
+        """The config as plain JSON values."""
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_json(cls, data: dict) -> ExpertConfig:
+        """Inverse of :meth:`to_json` (lists back to tuples); unknown keys raise."""
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(f"unknown expert config keys {unknown}")
+        values = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
+        return cls(**values)
+
+
+PRESETS: dict[str, ExpertConfig] = {
+    # Seconds: the toy reach task in tests.
+    "tiny": ExpertConfig(
+        steps=3_000,
+        hidden=(64, 64),
+        batch_size=64,
+        learning_starts=500,
+        checkpoint_every=1_000,
+        eval_episodes=3,
+        actor_lr=1e-3,
+        critic_lr=1e-3,
+    ),
+    # 2 CPU cores: the shipped DMC experts (steps per task in TASK_STEPS).
+    "small": ExpertConfig(),
+    # The usual large-scale SAC on DMC (a GPU).
+    "paper": ExpertConfig(steps=1_000_000, hidden=(1024, 1024), batch_size=1024),
+}
+
+# Env steps (500 per episode, action repeat 2) each shipped RL expert was trained for.
+TASK_STEPS: dict[str, int] = {
+    "cheetah-stand": 200_000,
+    "cheetah-run": 500_000,
+    "walker-stand": 150_000,
+    "walker-walk": 300_000,
+    "walker-run": 500_000,
+    "quadruped-stand": 300_000,
+    "quadruped-walk": 500_000,
+    "quadruped-run": 500_000,
+    "stickman-stand": 300_000,
+    "stickman-walk": 500_000,
+    "stickman-run": 500_000,
+    "reach-center": 20_000,
+    "reach-top-left": 20_000,
+    "reach-top-right": 20_000,
+    "reach-bottom-left": 20_000,
+    "reach-bottom-right": 20_000,
+}
+
+
+def preset(name: str, **overrides: object) -> ExpertConfig:
+    """A named preset (``tiny``, ``small``, ``paper``) with fields replaced."""
+    return choose(PRESETS, name, "expert", **overrides)

@@ -1,0 +1,298 @@
+"""A resumable expert training run: soft actor-critic on the privileged state, physics
+only (the env is made with ``pixels=False`` where it has a renderer).
+
+A run directory ``RUN`` holds::
+
+    RUN/config.json                    task, seed and ExpertConfig
+    RUN/checkpoint/sac.safetensors     every network and log_alpha
+    RUN/checkpoint/optimizer.pt        the three Adam states (weights_only loadable)
+    RUN/checkpoint/state.json          step, episodes, RNG states, recent returns
+    RUN/replay/{start}.safetensors     the replay buffer in chunks (see .replay)
+    RUN/snapshots/{task}-{pct}.safetensors (+ .json)  the actor at each snapshot fraction
+    RUN/tb/                            TensorBoard
+    RUN/summary.json                   written when the run is complete
+
+Kill it at any moment and run the same command: it continues from the last checkpoint
+with the same buffer, optimisers and RNG streams.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch
+from safetensors.torch import save_file
+from tqdm import tqdm
+
+from founder_gym.common.checkpoint_io import load_weights, read_weights
+from founder_gym.common.errors import CheckpointError
+from founder_gym.experts.config import ExpertConfig
+from founder_gym.experts.replay import ReplayBuffer
+from founder_gym.experts.sac import SAC
+from founder_gym.experts.store import save_actor
+from founder_gym.tasks import get_task, normalized_score
+
+RENDERED_DOMAINS = ("cheetah", "walker", "stickman", "quadruped", "kitchen")
+CONFIG_FILE = "config.json"
+CHECKPOINT_DIR = "checkpoint"
+SNAPSHOT_DIR = "snapshots"
+SUMMARY_FILE = "summary.json"
+LOG_EVERY = 1_000
+RECENT_EPISODES = 10
+
+
+def make_state_env(task: str, seed: int | None = None) -> gym.Env:
+    """The task's env without rendering (``image`` stays zeros); only ``state`` is read."""
+    import founder_gym.registry  # noqa: F401  (registers the ids)
+
+    spec = get_task(task)
+    kwargs: dict[str, Any] = {"pixels": False} if spec.domain in RENDERED_DOMAINS else {}
+    env = gym.make(spec.env_id, **kwargs)
+    if not isinstance(env.action_space, gym.spaces.Box):
+        raise ValueError(
+            f"{task}: SAC experts need a continuous action space, got {env.action_space}"
+        )
+    env.reset(seed=seed)
+    return env
+
+
+def evaluate_actor(sac_or_actor: Any, task: str, episodes: int, seed: int) -> float:
+    """Mean ground-truth return of the deterministic actor over ``episodes`` episodes."""
+    actor = getattr(sac_or_actor, "actor", sac_or_actor)
+    env = make_state_env(task)
+    returns = []
+    for episode in range(episodes):
+        obs, _ = env.reset(seed=seed + episode)
+        done, total = False, 0.0
+        while not done:
+            state = torch.as_tensor(obs["state"])[None]
+            action = actor.act(state, deterministic=True)[0].numpy()
+            obs, reward, terminated, truncated, _ = env.step(action)
+            total += reward
+            done = terminated or truncated
+        returns.append(total)
+    env.close()
+    return float(np.mean(returns))
+
+
+@dataclass
+class TrainReport:
+    """What a run did: ``steps`` reached, ``seconds`` of this call, the final evaluation."""
+
+    task: str
+    steps: int
+    seconds: float
+    eval_return: float | None = None
+    eval_normalized: float | None = None
+    snapshots: list[str] = field(default_factory=list)
+
+
+def _write_checkpoint(run: Path, sac: SAC, state: dict[str, Any]) -> None:
+    final, tmp, old = (
+        run / f"{p}{CHECKPOINT_DIR}{s}" for p, s in (("", ""), (".", ".tmp"), (".", ".old"))
+    )
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    save_file(
+        {k: v.detach().contiguous() for k, v in sac.state_dict().items()},
+        str(tmp / "sac.safetensors"),
+    )
+    torch.save({k: o.state_dict() for k, o in sac.optimizers().items()}, tmp / "optimizer.pt")
+    (tmp / "state.json").write_text(json.dumps(state))
+    if final.exists():
+        shutil.rmtree(old, ignore_errors=True)
+        os.replace(final, old)
+    os.replace(tmp, final)
+    shutil.rmtree(old, ignore_errors=True)
+
+
+def _read_checkpoint(run: Path, sac: SAC) -> dict[str, Any] | None:
+    final, old = run / CHECKPOINT_DIR, run / f".{CHECKPOINT_DIR}.old"
+    if not final.exists() and old.exists():  # a kill fell inside the replacement
+        os.replace(old, final)
+    if not final.exists():
+        return None
+    load_weights(sac, read_weights(final / "sac.safetensors"), origin=str(final))
+    saved = torch.load(final / "optimizer.pt", weights_only=True)
+    for name, optimizer in sac.optimizers().items():
+        optimizer.load_state_dict(saved[name])
+    return json.loads((final / "state.json").read_text())
+
+
+def _check_run_config(run: Path, payload: dict[str, Any]) -> None:
+    path = run / CONFIG_FILE
+    payload = json.loads(json.dumps(payload))  # tuples as the JSON file holds them (lists)
+    if path.exists():
+        saved = json.loads(path.read_text())
+        mine = {k: v for k, v in payload.items() if k != "config"}
+        theirs = {k: v for k, v in saved.items() if k != "config"}
+        same_config = {**saved.get("config", {}), "steps": None} == {
+            **payload["config"],
+            "steps": None,
+        }
+        if mine != theirs or not same_config:
+            raise CheckpointError(
+                f"{run} holds a run of {theirs} with config {saved.get('config')}; asked for "
+                f"{mine} with {payload['config']} (only steps may change: use another run dir)"
+            )
+    run.mkdir(parents=True, exist_ok=True)
+    tmp = run / f".{CONFIG_FILE}.tmp"
+    tmp.write_text(json.dumps(payload, indent=1))
+    os.replace(tmp, path)
+
+
+def train_expert(
+    task: str,
+    run: str | Path,
+    config: ExpertConfig | None = None,
+    seed: int = 0,
+    progress: bool = True,
+) -> TrainReport:
+    """Train (or continue) the SAC expert of ``task`` in ``run`` up to ``config.steps``.
+
+    Raises:
+        ValueError: ``steps`` is not a multiple of ``checkpoint_every``, or a discrete task.
+        CheckpointError: ``run`` holds another task, seed or config, or a damaged checkpoint.
+    """
+    from torch.utils.tensorboard import SummaryWriter
+
+    config = config or ExpertConfig()
+    if config.steps % config.checkpoint_every:
+        raise ValueError(
+            f"steps ({config.steps}) must be a multiple of checkpoint_every ({config.checkpoint_every})"
+        )
+    run = Path(run)
+    get_task(task)
+    _check_run_config(run, {"task": task, "seed": seed, "config": config.to_json()})
+    torch.set_num_threads(config.torch_threads)
+    env = make_state_env(task)
+    state_dim = env.observation_space["state"].shape[0]
+    action_dim = env.action_space.shape[0]
+    torch.manual_seed(seed)
+    sac = SAC(state_dim, action_dim, config)
+    buffer = ReplayBuffer(config.steps, state_dim, action_dim)
+    rng = np.random.default_rng(seed)
+    saved = _read_checkpoint(run, sac)
+    step, episodes, recent, wall = 0, 0, [], 0.0
+    if saved is not None:
+        step, episodes, recent = saved["step"], saved["episodes"], saved["recent"]
+        wall = float(saved.get("wall_seconds", 0.0))
+        buffer.load_chunks(run, config.checkpoint_every, step)
+        rng.bit_generator.state = saved["numpy_rng"]
+        torch.set_rng_state(torch.tensor(saved["torch_rng"], dtype=torch.uint8))
+    report = TrainReport(task, step, 0.0)
+    snapshot_steps = {round(f * config.steps): f for f in config.snapshots}
+    writer = SummaryWriter(str(run / "tb"))
+    start = time.perf_counter()
+    bar = tqdm(
+        total=config.steps, initial=step, desc=f"expert {task}", unit="step", disable=not progress
+    )
+    obs, _ = env.reset(seed=int(rng.integers(2**31)))
+    episode_return = 0.0
+    try:
+        while step < config.steps:
+            state = obs["state"]
+            if step < config.learning_starts:
+                action = rng.uniform(-1.0, 1.0, action_dim).astype(np.float32)
+            else:
+                action = sac.actor.act(torch.as_tensor(state)[None], deterministic=False)[0].numpy()
+            obs, reward, terminated, truncated, _ = env.step(action)
+            buffer.add(state, action, reward, obs["state"], terminated)
+            episode_return += reward
+            if terminated or truncated:
+                episodes += 1
+                recent = [*recent, episode_return][-RECENT_EPISODES:]
+                writer.add_scalar("episode/return", episode_return, step)
+                bar.set_postfix(ret=f"{np.mean(recent):.0f}")
+                obs, _ = env.reset(seed=int(rng.integers(2**31)))
+                episode_return = 0.0
+            metrics = {}
+            if step >= config.learning_starts:
+                for _ in range(config.updates_per_step):
+                    metrics = sac.update(buffer.sample(config.batch_size, rng))
+            step += 1
+            bar.update(1)
+            if metrics and step % LOG_EVERY == 0:
+                for key, value in metrics.items():
+                    writer.add_scalar(f"train/{key}", value, step)
+            if step in snapshot_steps:
+                report.snapshots.append(
+                    str(_snapshot(run, sac, task, step, snapshot_steps[step], config, writer))
+                )
+            if step % config.checkpoint_every == 0:
+                buffer.save_chunks(run, config.checkpoint_every)
+                _write_checkpoint(
+                    run,
+                    sac,
+                    {
+                        "step": step,
+                        "episodes": episodes,
+                        "recent": recent,
+                        "numpy_rng": rng.bit_generator.state,
+                        "torch_rng": torch.get_rng_state().tolist(),
+                        "wall_seconds": wall + time.perf_counter() - start,
+                    },
+                )
+                # The next episode starts fresh after a resume: so does this one.
+                obs, _ = env.reset(seed=int(rng.integers(2**31)))
+                episode_return = 0.0
+    finally:
+        bar.close()
+        writer.close()
+        env.close()
+    report.steps = step
+    report.seconds = time.perf_counter() - start
+    summary_path = run / SUMMARY_FILE
+    if step >= config.steps and not summary_path.exists():
+        final = run / SNAPSHOT_DIR / f"{task}-100.json"
+        record = json.loads(final.read_text()) if final.exists() else {}
+        summary = {
+            "task": task,
+            "algorithm": config.algorithm,
+            "env_steps": step,
+            "wall_seconds": wall + report.seconds,
+            "eval_return": record.get("eval_return"),
+            "eval_normalized": record.get("eval_normalized"),
+        }
+        summary_path.write_text(json.dumps(summary, indent=1))
+    if summary_path.exists():
+        summary = json.loads(summary_path.read_text())
+        report.eval_return, report.eval_normalized = (
+            summary["eval_return"],
+            summary["eval_normalized"],
+        )
+    return report
+
+
+def _snapshot(
+    run: Path, sac: SAC, task: str, step: int, fraction: float, config: ExpertConfig, writer: Any
+) -> Path:
+    """Evaluate the actor and keep it as ``snapshots/{task}-{percent:03d}.safetensors``."""
+    score = evaluate_actor(sac, task, config.eval_episodes, seed=10_000)
+    normalized = normalized_score(task, score)
+    writer.add_scalar("eval/return", score, step)
+    writer.add_scalar("eval/normalized", normalized, step)
+    record = {
+        "algorithm": config.algorithm,
+        "task": task,
+        "state_dim": sac.actor.net[0].in_features,
+        "action_dim": sac.actor.net[-1].out_features // 2,
+        "hidden": list(config.hidden),
+        "log_std_bounds": list(config.log_std_bounds),
+        "env_steps": step,
+        "fraction": fraction,
+        "eval_return": score,
+        "eval_normalized": normalized,
+        "eval_episodes": config.eval_episodes,
+    }
+    return save_actor(
+        sac.actor, record, run / SNAPSHOT_DIR / f"{task}-{round(100 * fraction):03d}.safetensors"
+    )

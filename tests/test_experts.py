@@ -1,0 +1,224 @@
+"""Privileged experts: weights-only files, SAC on the toy task, resumable training,
+``expert eval``, and datasets recorded from expert stages (kill-safe)."""
+
+from __future__ import annotations
+
+import json
+import os
+import pickle
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import torch
+
+from founder_gym.cli.main import main
+from founder_gym.common.errors import CheckpointError
+from founder_gym.data.collect import ExpertSource, collect
+from founder_gym.data.dataset import OfflineDataset
+from founder_gym.data.recipes import Part
+from founder_gym.data.storage import steps_by_source
+from founder_gym.experts.config import ExpertConfig, preset
+from founder_gym.experts.evaluate import evaluate_expert
+from founder_gym.experts.load import load_expert
+from founder_gym.experts.sac import Actor
+from founder_gym.experts.store import STAGES, ActorExpert, load_actor, save_actor
+from founder_gym.experts.train import train_expert
+
+pytestmark = pytest.mark.filterwarnings("ignore::UserWarning", "ignore::DeprecationWarning")
+
+
+def _record(task: str, state_dim: int, action_dim: int, hidden=(16, 16)) -> dict:
+    return {
+        "algorithm": "sac",
+        "task": task,
+        "state_dim": state_dim,
+        "action_dim": action_dim,
+        "hidden": list(hidden),
+        "log_std_bounds": [-5.0, 2.0],
+        "env_steps": 0,
+        "fraction": 1.0,
+    }
+
+
+def _stage_folder(root, task: str, state_dim: int, action_dim: int):
+    """Untrained actors saved as the three stages of ``task`` (distinct weights)."""
+    for i, stage in enumerate(STAGES):
+        torch.manual_seed(i)
+        actor = Actor(state_dim, action_dim, (16, 16), (-5.0, 2.0))
+        save_actor(
+            actor, _record(task, state_dim, action_dim), root / f"{task}-{stage}.safetensors"
+        )
+    return root
+
+
+def test_actor_file_round_trip_is_weights_only(tmp_path):
+    actor = Actor(5, 2, (16, 16), (-5.0, 2.0))
+    path = save_actor(actor, _record("reach-center", 5, 2), tmp_path / "a.safetensors", half=True)
+    assert json.loads(path.with_suffix(".json").read_text())["task"] == "reach-center"
+    loaded, record = load_actor(path)
+    x = torch.randn(4, 5)
+    assert torch.allclose(loaded.act(x, True), actor.act(x, True), atol=1e-2)  # float16 on disk
+    assert record["format"] == 2 and record["hidden"] == [16, 16]
+    with pytest.raises(CheckpointError, match="never a pickle"):
+        load_actor(tmp_path / "a.pt")
+    wrong = {**_record("reach-center", 5, 2), "hidden": [8]}
+    save_actor(actor, wrong, tmp_path / "wrong.safetensors")
+    with pytest.raises(CheckpointError, match=r"shape|missing|unexpected"):
+        load_actor(tmp_path / "wrong.safetensors")
+
+
+class _Bomb:
+    """Unpickling it would create ``marker``."""
+
+    def __init__(self, marker: str) -> None:
+        self.marker = marker
+
+    def __reduce__(self):
+        return (open, (self.marker, "w"))
+
+
+def test_a_pickle_in_an_experts_folder_is_never_unpickled(tmp_path):
+    marker = tmp_path / "unpickled"
+    folder = tmp_path / "experts"
+    folder.mkdir()
+    for stage in STAGES:
+        (folder / f"cheetah-run-{stage}.safetensors").write_bytes(pickle.dumps(_Bomb(str(marker))))
+    with pytest.raises(CheckpointError, match="not a readable expert"):
+        load_expert("cheetah-run", folder=folder)
+    with pytest.raises(CheckpointError, match="not a readable expert"):
+        collect(
+            "cheetah",
+            [Part("expert", "cheetah-run", 10)],
+            tmp_path / "ds",
+            experts=ExpertSource(str(folder)),
+            progress=False,
+        )
+    assert not marker.exists()
+    with pytest.raises(CheckpointError, match="no final expert for cheetah-run"):
+        load_expert("cheetah-run", folder=tmp_path / "empty")
+
+
+def test_tiny_sac_expert_beats_random_on_reach(tmp_path):
+    report = train_expert("reach-bottom-right", tmp_path / "run", preset("tiny"), progress=False)
+    assert report.steps == 3000 and report.eval_normalized is not None
+    assert report.eval_normalized > 0.6  # random is 0, the scripted straight line 1
+    expert = ActorExpert.from_file(
+        tmp_path / "run" / "snapshots" / "reach-bottom-right-100.safetensors"
+    )
+    score = evaluate_expert(expert, "reach-bottom-right", episodes=5, seed=3)
+    assert score.metric == "normalized" and score.value > 0.6
+    with pytest.raises(CheckpointError, match="only steps may change"):
+        train_expert("reach-center", tmp_path / "run", preset("tiny"), progress=False)
+
+
+def test_expert_training_resumes_after_kill(tmp_path):
+    run = tmp_path / "run"
+    code = (
+        "from founder_gym.experts.train import train_expert;"
+        "from founder_gym.experts.config import preset;"
+        f"train_expert('reach-top-left', {str(run)!r}, preset('tiny', checkpoint_every=500), progress=False)"
+    )
+    proc = subprocess.Popen([sys.executable, "-c", code], stderr=subprocess.DEVNULL)
+    state = run / "checkpoint" / "state.json"
+    deadline = time.time() + 120
+    while time.time() < deadline and not (
+        state.exists() and json.loads(state.read_text())["step"] >= 1000
+    ):
+        time.sleep(0.05)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    killed_at = json.loads(state.read_text())["step"]
+    assert 1000 <= killed_at < 3000
+    chunks = sorted((run / "replay").glob("*.safetensors"))
+    assert len(chunks) >= killed_at // 500
+    report = train_expert(
+        "reach-top-left", run, preset("tiny", checkpoint_every=500), progress=False
+    )
+    assert report.steps == 3000 and json.loads(state.read_text())["step"] == 3000
+    assert len(list((run / "replay").glob("*.safetensors"))) == 6
+    assert (run / "summary.json").exists() and (run / "tb").is_dir()
+    assert sorted(p.name for p in (run / "snapshots").glob("*.safetensors")) == [
+        f"reach-top-left-{p:03d}.safetensors" for p in (10, 25, 50, 100)
+    ]
+
+
+def test_expert_config_errors():
+    with pytest.raises(ValueError, match="unknown expert algorithm"):
+        ExpertConfig(algorithm="ppo")
+    with pytest.raises(ValueError, match="snapshots"):
+        ExpertConfig(snapshots=(0.5, 0.1))
+    with pytest.raises(ValueError, match="multiple of checkpoint_every"):
+        train_expert("reach-center", "unused", ExpertConfig(steps=1234), progress=False)
+    with pytest.raises(ValueError, match="no expert for 'cheetah-flip'"):
+        load_expert("cheetah-flip")
+
+
+def test_expert_eval_prints_the_score_last(capsys):
+    assert main(["expert", "eval", "reach-top-right", "--episodes", "3"]) == 0
+    last = capsys.readouterr().out.strip().splitlines()[-1]
+    task, metric, value = last.split()
+    assert (task, metric) == ("reach-top-right", "normalized") and float(value) > 0.9
+
+
+def test_dataset_from_trained_expert_stages(tmp_path):
+    folder = _stage_folder(tmp_path / "experts", "cheetah-run", 17, 6)
+    report = collect(
+        "cheetah",
+        [Part("expert", "cheetah-run", 1500)],
+        tmp_path / "ds",
+        experts=ExpertSource(str(folder)),
+        progress=False,
+    )
+    assert report.total_steps == 1500
+    data = OfflineDataset(tmp_path / "ds")
+    sources = [data.source(i) for i in range(len(data))]
+    assert {s["policy"] for s in sources} == {"expert"} and all("noise" in s for s in sources)
+    assert {s["stage"] for s in sources} <= set(STAGES)
+    assert steps_by_source(tmp_path / "ds") == {("expert", "cheetah-run"): 1500}
+
+
+def _digests(root, n):
+    import hashlib
+
+    return [
+        hashlib.sha1((root / "data" / str(i) / "part-0.arrow").read_bytes()).hexdigest()
+        for i in range(n)
+    ]
+
+
+def test_expert_recording_kill_and_resume_loses_nothing(tmp_path):
+    out = tmp_path / "ds"
+    command = [
+        sys.executable,
+        "-m",
+        "founder_gym.cli.main",
+        "collect",
+        "reach",
+        "--policy",
+        "expert",
+    ]
+    command += ["--task", "top-left", "--steps", "20000", "--workers", "2", "--out", str(out)]
+    proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list((out / "data").glob("[0-9]*"))) < 21:
+        time.sleep(0.05)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    killed = OfflineDataset(out)
+    assert 20 <= len(killed) < 200
+    killed.validate()
+    before = _digests(out, len(killed))
+    subprocess.run(command, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    resumed = OfflineDataset(out)
+    # Each of the two resumed jobs finishes its last 100-step episode.
+    assert 20000 <= resumed.total_steps <= 20200 and len(resumed) == resumed.total_steps // 100
+    assert _digests(out, len(killed)) == before
+    assert steps_by_source(out) == {("expert", "reach-top-left"): resumed.total_steps}
+    noises = {resumed.source(i)["noise"] for i in range(len(resumed))}
+    assert len(noises) > 1  # episodes of several noise levels
+    returns = [float(np.sum(resumed.privileged(i)["reward/reach-top-left"])) for i in range(20)]
+    assert np.mean(returns) > -40  # expert behaviour (random is about -130)
