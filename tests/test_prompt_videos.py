@@ -10,7 +10,7 @@ from stable_baselines3 import SAC
 from founder_gym.cli.main import main
 from founder_gym.data.experts import save_sb3_expert
 from founder_gym.envs.wrappers import SB3ObservationWrapper
-from founder_gym.eval.prompt_videos import expert_path, render_prompt_video
+from founder_gym.eval.prompt_videos import expert_path, has_expert, render_prompt_video
 
 
 def _save_expert(root, task="reach-top-left", legacy=False):
@@ -43,10 +43,10 @@ def test_prompt_video_of_a_saved_expert(tmp_path, capsys, legacy):
     )
     assert np.load(out).shape == (8, 64, 64, 3) and out.with_suffix(".gif").exists()
     assert (
-        main(["prompt-video", "--from", str(tmp_path), "--task", "reach-center", "--out", str(out)])
+        main(["prompt-video", "--from", str(tmp_path), "--task", "cheetah-flip", "--out", str(out)])
         == 2
     )
-    assert "no saved expert" in capsys.readouterr().out
+    assert "no expert for 'cheetah-flip'" in capsys.readouterr().out
 
 
 def test_cross_embodiment_prompt_set_names_what_it_could_not_render(tmp_path, capsys):
@@ -59,15 +59,15 @@ def test_cross_embodiment_prompt_set_names_what_it_could_not_render(tmp_path, ca
     args = ["prompt-set", "cross-embodiment", "--datasets", str(tmp_path), "--out", str(out)]
     assert main(args) == 0
     manifest = json.loads((out / "cross-embodiment" / "manifest.json").read_text())
-    assert [v["name"] for v in manifest["videos"]] == ["cheetah-run"]
-    assert manifest["videos"][0]["target_tasks"] == ["walker-run", "stickman-run"]
-    assert {v["name"] for v in manifest["missing"]} == {
-        "walker-run",
-        "stickman-run",
-        "cheetah-flip",
-        "walker-flip",
-        "stickman-flip",
-    }
+    made = {v["name"]: v for v in manifest["videos"]}
+    assert made["cheetah-run"]["target_tasks"] == ["walker-run", "stickman-run"]
+    # Flips have no expert anywhere; the others render from the dataset's or shipped experts.
+    missing = {v["name"] for v in manifest["missing"]}
+    assert {"cheetah-flip", "walker-flip", "stickman-flip"} <= missing
+    names = {s.name for s in prompt_specs("cross-embodiment")}
+    assert missing | set(made) == names and not missing & set(made)
+    for name in missing - {"cheetah-flip", "walker-flip", "stickman-flip"}:
+        assert not has_expert(tmp_path / "cpu-small-walker-v0", name)
     video = np.load(out / "cross-embodiment" / "cheetah-run.npy")
     assert video.shape == (8, 64, 64, 3) and video.dtype == np.uint8
     env = gym.make("founder/walker-run-v0")  # the cheetah's run prompts the walker
@@ -75,4 +75,4 @@ def test_cross_embodiment_prompt_set_names_what_it_could_not_render(tmp_path, ca
     assert np.array_equal(obs["prompt_video"], video) and obs["prompt"] == ""
     views = prompt_specs("cross-view")
     assert {s.camera for s in views if s.source_task == "kitchen-light"} == {"right", "top"}
-    assert "skipped walker-run" in capsys.readouterr().out
+    assert "skipped cheetah-flip" in capsys.readouterr().out

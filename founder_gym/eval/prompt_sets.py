@@ -77,20 +77,16 @@ def make_prompt_set(
     """Render the prompt set ``kind`` from the experts of the datasets under ``datasets``
     (``pattern`` names each domain's dataset folder); returns the manifest."""
     from founder_gym.common.media import write_gif
-    from founder_gym.eval.prompt_videos import expert_path, render_prompt_video
+    from founder_gym.eval.prompt_videos import has_expert, render_prompt_video
 
     out = Path(out) / kind
     out.mkdir(parents=True, exist_ok=True)
     made, missing = [], []
     for spec in prompt_specs(kind):
         dataset = Path(datasets) / pattern.format(domain=get_task(spec.source_task).domain)
-        if not expert_path(dataset, spec.source_task).is_file():
-            missing.append(
-                {
-                    **asdict(spec),
-                    "why": f"no saved expert at {expert_path(dataset, spec.source_task)}",
-                }
-            )
+        if not has_expert(dataset, spec.source_task):
+            why = f"no expert of {spec.source_task} in {dataset} nor shipped"
+            missing.append({**asdict(spec), "why": why})
             continue
         video = render_prompt_video(dataset, spec.source_task, spec.camera)
         np.save(out / f"{spec.name}.npy", video)

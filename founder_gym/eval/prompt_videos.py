@@ -1,10 +1,11 @@
 """Prompt videos rendered from a domain's saved experts (cross-embodiment, cross-view).
 
-``render_prompt_video`` runs the SAC expert a collection trained for a task (its weights
-only: the ``experts/{task}-expert.safetensors`` a collection saves, or the ``policy.pth``
-of a legacy SB3 zip read with ``torch.load(weights_only=True)``; nothing is unpickled) in
-that task's env, from any camera, and keeps 8 consecutive frames after a warm-up, so the
-clip shows the behaviour (a running gait, a flip) rather than the reset pose.
+``render_prompt_video`` runs a task's expert in that task's env, from any camera, and keeps
+8 consecutive frames after a warm-up, so the clip shows the behaviour (a running gait, a
+flip) rather than the reset pose. The expert is the SB3 model a dataset's collection saved
+(its weights only: ``experts/{task}-expert.safetensors``, or the ``policy.pth`` of a legacy
+SB3 zip read with ``torch.load(weights_only=True)``; nothing is unpickled) where the dataset
+has one, else the task's shipped expert (:func:`founder_gym.experts.load.load_expert`).
 """
 
 from __future__ import annotations
@@ -30,6 +31,19 @@ def expert_path(dataset: str | Path, task: str) -> Path:
     path = Path(dataset) / EXPERTS_DIR / f"{get_task(task).name}-expert{EXPERT_SUFFIX}"
     legacy = path.with_suffix(LEGACY_SUFFIX)
     return legacy if not path.is_file() and legacy.is_file() else path
+
+
+def has_expert(dataset: str | Path, task: str) -> bool:
+    """Whether :func:`render_prompt_video` finds an expert for ``task`` (the dataset's, or a
+    shipped or scripted one)."""
+    from founder_gym.experts.load import expert_file, expert_kind
+
+    if expert_path(dataset, task).is_file():
+        return True
+    try:
+        return expert_kind(task) == "scripted" or expert_file(get_task(task).name).is_file()
+    except ValueError:  # no expert drives this task
+        return False
 
 
 def load_expert(path: Path, env: gym.Env) -> Any:
@@ -71,7 +85,8 @@ def render_prompt_video(
     """uint8 ``(frames, S, S, 3)`` of the task's expert, after ``warmup`` steps.
 
     Args:
-        dataset: the dataset directory whose collection saved the expert.
+        dataset: a dataset directory whose collection saved an SB3 expert of the task
+            (else the shipped expert is used).
         task: task name or env id (its domain is the embodiment).
         camera: DMC camera id/name, or kitchen view (``main``, ``right``, ``top``).
     """
@@ -82,13 +97,25 @@ def render_prompt_video(
     if camera is not None:
         kwargs["view" if spec.domain == "kitchen" else "camera"] = camera
     env = gym.make(f"founder/{spec.name}-v0", **kwargs)
-    state_env = SB3ObservationWrapper(env, ("state",))
-    model = load_expert(expert_path(dataset, task), state_env)
+    path = expert_path(dataset, task)
+    if path.is_file():
+        model = load_expert(path, SB3ObservationWrapper(env, ("state",)))
+
+        def act(obs: dict[str, Any]) -> Any:
+            return model.predict(obs["state"], deterministic=True)[0]
+    else:
+        from founder_gym.experts.load import load_expert as shipped_expert
+
+        expert = shipped_expert(spec.name)
+        expert.reset(env, seed)
+
+        def act(obs: dict[str, Any]) -> Any:
+            return expert.act(env, obs)
+
     obs, _ = env.reset(seed=seed)
     images = []
     for t in range(warmup + frames):
-        action, _ = model.predict(obs["state"], deterministic=True)
-        obs, _, term, trunc, _ = env.step(action)
+        obs, _, term, trunc, _ = env.step(act(obs))
         if t >= warmup:
             images.append(obs["image"])
         if term or trunc:

@@ -121,10 +121,10 @@ PRESETS: dict[str, ExpertConfig] = {
 TASK_STEPS: dict[str, int] = {
     "cheetah-stand": 200_000,
     "cheetah-run": 500_000,
-    "walker-stand": 150_000,
+    "walker-stand": 100_000,
     "walker-walk": 300_000,
     "walker-run": 500_000,
-    "quadruped-stand": 300_000,
+    "quadruped-stand": 200_000,
     "quadruped-walk": 500_000,
     "quadruped-run": 500_000,
     "stickman-stand": 300_000,
