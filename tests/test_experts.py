@@ -19,6 +19,7 @@ from founder_gym.cli.main import main
 from founder_gym.common.errors import CheckpointError
 from founder_gym.data.collect import ExpertSource, collect
 from founder_gym.data.dataset import OfflineDataset
+from founder_gym.data.inspect import expert_coverage
 from founder_gym.data.recipes import Part
 from founder_gym.data.storage import steps_by_source
 from founder_gym.experts.config import ExpertConfig, preset
@@ -222,3 +223,27 @@ def test_expert_recording_kill_and_resume_loses_nothing(tmp_path):
     assert len(noises) > 1  # episodes of several noise levels
     returns = [float(np.sum(resumed.privileged(i)["reward/reach-top-left"])) for i in range(20)]
     assert np.mean(returns) > -40  # expert behaviour (random is about -130)
+    (row,) = expert_coverage(resumed)
+    assert row["task"] == "reach-top-left" and row["episodes"] == len(resumed)
+    assert row["metric"] == "return" and row["best"] > 0.95 and row["best"] >= row["mean"]
+
+
+def test_collect_can_train_its_experts_first(tmp_path, monkeypatch):
+    from founder_gym.experts import config
+
+    # The small preset and the task's budget shrunk to seconds; the path is the real one.
+    monkeypatch.setitem(
+        config.PRESETS, "small", preset("tiny", learning_starts=200, eval_episodes=1)
+    )
+    monkeypatch.setitem(config.TASK_STEPS, "cheetah-run", 1000)
+    out = tmp_path / "ds"
+    parts = [Part("expert", "cheetah-run", 500)]
+    collect("cheetah", parts, out, train_experts=True, progress=False)
+    folder = out / "experts"
+    assert (folder / "runs" / "cheetah-run" / "summary.json").exists()
+    assert sorted(p.name for p in folder.glob("*.safetensors")) == [
+        f"cheetah-run-{s}.safetensors" for s in sorted(STAGES)
+    ]
+    data = OfflineDataset(out)
+    assert data.total_steps == 500 and data.source(0)["stage"] in STAGES
+    assert load_actor(folder / "cheetah-run-final.safetensors")[1]["env_steps"] == 1000

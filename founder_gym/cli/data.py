@@ -91,12 +91,36 @@ def _collect(args: argparse.Namespace, console: Console) -> int:
         experts=ExpertSource(args.experts),
         train_experts=args.train_experts,
     )
+    _log_collection(Path(args.out), args, report)
     console.print(
         f"wrote {report.episodes_written} episodes, {report.steps_written} steps in "
         f"{report.seconds:.0f} s ({report.steps_per_second:.0f} frames/s); "
         f"the dataset holds {report.total_steps} steps"
     )
     return 0
+
+
+COLLECT_LOG = "collect_runs.jsonl"
+
+
+def _log_collection(out: Path, args: argparse.Namespace, report: object) -> None:
+    """Append what this run wrote and how long it took to ``DIR/collect_runs.jsonl`` (a
+    dataset's collection time is the sum over its resumed runs)."""
+    import json
+    import time
+
+    entry = {
+        "time": time.strftime("%Y-%m-%dT%H:%M:%S"),
+        "recipe": args.recipe,
+        "policy": None if args.recipe else args.policy,
+        "workers": args.workers,
+        "steps_written": report.steps_written,
+        "episodes_written": report.episodes_written,
+        "seconds": round(report.seconds, 1),
+        "total_steps": report.total_steps,
+    }
+    with open(out / COLLECT_LOG, "a") as f:
+        f.write(json.dumps(entry) + "\n")
 
 
 def _info(args: argparse.Namespace, console: Console) -> int:

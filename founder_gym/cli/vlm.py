@@ -76,6 +76,11 @@ def _add_eval(vsub: argparse._SubParsersAction) -> None:
     q.add_argument(
         "--per-task", type=int, default=32, help="expert clips per task for classification"
     )
+    q.add_argument(
+        "--all-episodes",
+        action="store_true",
+        help="classify clips of every episode (default: the mini VLM's held-out episodes)",
+    )
     q.set_defaults(func=_eval)
 
 
@@ -152,11 +157,14 @@ def _eval(args: argparse.Namespace, console: Console) -> int:
     from founder_gym.data.dataset import OfflineDataset
     from founder_gym.vlm.aligner import load_aligner
     from founder_gym.vlm.evaluate import retrieval, zero_shot
+    from founder_gym.vlm.train_mini import MiniTrainConfig
 
     vlm = vlm_from_args(args)
     aligner = load_aligner(args.aligner, vlm.identity) if args.aligner else None
     ret = Table(title=f"text-to-video retrieval, held-out clips ({vlm.identity})")
-    shot = Table(title="zero-shot task classification of expert clips")
+    holdout = None if args.all_episodes else MiniTrainConfig().holdout_every  # training's split
+    split = "every episode" if holdout is None else f"held-out episodes (every {holdout}th)"
+    shot = Table(title=f"zero-shot task classification of expert clips, {split}")
     for name in ("domain", "queries", "recall@1", "recall@5"):
         ret.add_column(name, justify="left" if name == "domain" else "right")
     for name in ("domain", "clips", "paper prompts", "paraphrases", "per task (paper prompts)"):
@@ -168,7 +176,7 @@ def _eval(args: argparse.Namespace, console: Console) -> int:
         r = retrieval(vlm, data, clips=args.clips)
         ret.add_row(r.domain, str(r.queries), f"{r.recall_at_1:.2f}", f"{r.recall_at_5:.2f}")
         try:
-            z = zero_shot(vlm, data, per_task=args.per_task, aligner=aligner)
+            z = zero_shot(vlm, data, per_task=args.per_task, aligner=aligner, holdout_every=holdout)
         except ValueError as error:
             console.print(f"[yellow]{error}[/yellow]")
             continue

@@ -53,7 +53,62 @@ def info_tables(dataset: OfflineDataset) -> list[Table]:
         stats.add_row(
             str(d), f"{col.mean():.3f}", f"{col.std():.3f}", f"{col.min():.3f}", f"{col.max():.3f}"
         )
-    return [summary, per_source, stats]
+    tables = [summary, per_source, stats]
+    coverage = expert_coverage(dataset)
+    if coverage:
+        tables.append(coverage_table(coverage))
+    return tables
+
+
+BEST_FRACTION = 0.1  # the share of a part's episodes whose score the coverage table reports
+
+
+def expert_coverage(dataset: OfflineDataset, best: float = BEST_FRACTION) -> list[dict]:
+    """Per expert part (episodes whose source is ``expert`` on a task): its episodes and
+    the mean and best-``best`` mean of the task's headline score (normalised return, or
+    success), from the privileged rewards and successes the dataset stores.
+
+    Returns:
+        ``[{"task", "episodes", "metric", "mean", "best"}]``, sorted by task.
+    """
+    from founder_gym.tasks import get_task, normalized_score
+
+    scores: dict[str, list[float]] = {}
+    for i in range(len(dataset)):
+        src = dataset.source(i)
+        if src.get("policy") != "expert":
+            continue
+        task = src["task"]
+        privileged = dataset.privileged(i)
+        if get_task(task).metric == "success":
+            value = float(np.any(privileged[f"success/{task}"]))
+        else:
+            value = normalized_score(task, float(np.sum(privileged[f"reward/{task}"])))
+        scores.setdefault(task, []).append(value)
+    rows = []
+    for task, values in sorted(scores.items()):
+        top = np.sort(values)[::-1][: max(1, round(best * len(values)))]
+        rows.append(
+            {
+                "task": task,
+                "episodes": len(values),
+                "metric": get_task(task).metric,
+                "mean": float(np.mean(values)),
+                "best": float(np.mean(top)),
+            }
+        )
+    return rows
+
+
+def coverage_table(rows: list[dict], best: float = BEST_FRACTION) -> Table:
+    """:func:`expert_coverage` as a table."""
+    table = Table(title="expert parts (task's ground-truth score)")
+    for name in ("task", "episodes", "metric", "mean", f"best {best:.0%}"):
+        table.add_column(name, justify="left" if name in ("task", "metric") else "right")
+    for r in rows:
+        metric = "normalized" if r["metric"] == "return" else "success"
+        table.add_row(r["task"], str(r["episodes"]), metric, f"{r['mean']:.2f}", f"{r['best']:.2f}")
+    return table
 
 
 def view_gif(

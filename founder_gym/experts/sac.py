@@ -180,5 +180,5 @@ class SAC(nn.Module):
             "actor_loss": float(actor_loss.detach()),
             "alpha": float(alpha),
             "entropy": float(-logp.detach().mean()),
-            "q": float(q.mean()),
+            "q": float(q.detach().mean()),
         }

@@ -104,7 +104,11 @@ def retrieval(
 
 
 def expert_windows(
-    dataset: OfflineDataset, frames: int, per_task: int, rng: np.random.Generator
+    dataset: OfflineDataset,
+    frames: int,
+    per_task: int,
+    rng: np.random.Generator,
+    holdout_every: int | None = None,
 ) -> dict[str, list[tuple[int, int]]]:
     """``per_task`` clips ``(episode, start)`` of each task from its expert runs, where the
     task is done best.
@@ -114,10 +118,13 @@ def expert_windows(
     the privileged infos, never seen by FOUNDER) averaged over the clip, and the best
     non-overlapping ones are kept (at most ``MAX_CLIPS_PER_EPISODE`` per episode, so one
     lucky episode does not fill the set). Without recorded rewards the clips come from the
-    late part of the runs, where the expert is best.
+    late part of the runs, where the expert is best. With ``holdout_every`` only the
+    held-out episodes of the mini VLM's split (every ``holdout_every``-th) are used.
     """
     by_task: dict[str, list[int]] = {}
     for i in range(len(dataset)):
+        if holdout_every is not None and i % holdout_every != holdout_every - 1:
+            continue
         source = dataset.source(i)
         if source.get("policy") == "expert":
             by_task.setdefault(source["task"], []).append(i)
@@ -155,12 +162,16 @@ def expert_windows(
 
 
 def _expert_clips(
-    dataset: OfflineDataset, frames: int, per_task: int, rng: np.random.Generator
+    dataset: OfflineDataset,
+    frames: int,
+    per_task: int,
+    rng: np.random.Generator,
+    holdout_every: int | None,
 ) -> dict[str, np.ndarray]:
     """uint8 ``(per_task, F, S, S, 3)`` clips of :func:`expert_windows` per task."""
     return {
         task: np.stack([np.asarray(dataset.images(e)[t : t + frames]) for e, t in windows])
-        for task, windows in expert_windows(dataset, frames, per_task, rng).items()
+        for task, windows in expert_windows(dataset, frames, per_task, rng, holdout_every).items()
     }
 
 
@@ -170,10 +181,12 @@ def zero_shot(
     per_task: int = 32,
     seed: int = 0,
     aligner: torch.nn.Module | None = None,
+    holdout_every: int | None = None,
 ) -> ZeroShotResult:
-    """Classify expert clips of each task against the domain's task prompts."""
+    """Classify expert clips of each task against the domain's task prompts (with
+    ``holdout_every``, clips of the held-out episodes only: see :func:`expert_windows`)."""
     rng = np.random.default_rng(seed)
-    clips = _expert_clips(dataset, vlm.frames_per_clip, per_task, rng)
+    clips = _expert_clips(dataset, vlm.frames_per_clip, per_task, rng, holdout_every)
     if not clips:
         raise ValueError(f"{dataset.root}: no expert episodes to classify")
     tasks = [t.name for t in tasks_of_domain(dataset.domain)]
