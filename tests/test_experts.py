@@ -247,3 +247,34 @@ def test_collect_can_train_its_experts_first(tmp_path, monkeypatch):
     data = OfflineDataset(out)
     assert data.total_steps == 500 and data.source(0)["stage"] in STAGES
     assert load_actor(folder / "cheetah-run-final.safetensors")[1]["env_steps"] == 1000
+
+
+def test_a_dataset_recorded_from_the_shipped_experts(tmp_path, capsys):
+    from founder_gym.experts.store import shipped_path
+
+    assert shipped_path("walker-walk").exists(), "the walker-walk expert ships with the package"
+    out = tmp_path / "ds"
+    collect("walker", [Part("expert", "walker-walk", 1000)], out, progress=False)
+    (row,) = expert_coverage(OfflineDataset(out))
+    assert row["task"] == "walker-walk" and row["episodes"] == 2
+    assert row["best"] > 0.6  # a walking expert, even at its early stage with noise
+    assert main(["expert", "list"]) == 0
+    assert "walker-walk-final" in capsys.readouterr().out
+
+
+def test_a_run_stops_early_at_its_score_and_exports_its_stages(tmp_path):
+    from founder_gym.experts.store import export_stages
+
+    config = preset("tiny", checkpoint_every=500, stop_at=0.5)
+    report = train_expert("reach-top-left", tmp_path / "run", config, progress=False)
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["stopped_early"] and report.steps < 3000 and summary["env_steps"] == report.steps
+    assert summary["eval_normalized"] >= 0.5
+    # Resuming a stopped run trains nothing more.
+    assert (
+        train_expert("reach-top-left", tmp_path / "run", config, progress=False).steps
+        == report.steps
+    )
+    paths = export_stages(tmp_path / "run", "reach-top-left", tmp_path / "out")
+    steps = [load_actor(p)[1]["env_steps"] for p in paths]
+    assert steps[-1] == report.steps and steps == sorted(steps)

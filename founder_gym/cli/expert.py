@@ -46,7 +46,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
 
 
 def _train(args: argparse.Namespace, console: Console) -> int:
-    from founder_gym.experts.config import TASK_STEPS, ExpertConfig, preset
+    from founder_gym.experts.config import ExpertConfig, preset, task_config
     from founder_gym.experts.train import CONFIG_FILE, train_expert
 
     run = Path(args.run) if args.run else DEFAULT_RUNS / args.task
@@ -56,8 +56,7 @@ def _train(args: argparse.Namespace, console: Console) -> int:
         if args.steps is not None:
             config = preset("small", **{**config.to_json(), "steps": args.steps})
     else:
-        steps = args.steps or TASK_STEPS.get(args.task)
-        config = preset(args.preset, steps=steps, algorithm=args.algo)
+        config = task_config(args.task, args.preset, steps=args.steps, algorithm=args.algo)
     report = train_expert(args.task, run, config, seed=args.seed)
     console.print(
         f"{args.task}: {report.steps} steps ({report.seconds:.0f} s this call) in {run}; "

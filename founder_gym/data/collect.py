@@ -146,7 +146,7 @@ def train_domain_experts(parts: list[Part], out: Path, progress: bool = True) ->
     """Train (or finish) the RL expert of every trained-expert task of ``parts`` in
     ``out/experts/runs/{task}`` with its step budget and export its stages to
     ``out/experts``; returns that folder (for :class:`ExpertSource`)."""
-    from founder_gym.experts.config import TASK_STEPS, preset
+    from founder_gym.experts.config import task_config
     from founder_gym.experts.load import expert_kind
     from founder_gym.experts.store import export_stages
     from founder_gym.experts.train import train_expert
@@ -156,7 +156,7 @@ def train_domain_experts(parts: list[Part], out: Path, progress: bool = True) ->
         if expert_kind(task) != "trained":
             continue
         run = folder / "runs" / task
-        train_expert(task, run, preset("small", steps=TASK_STEPS[task]), progress=progress)
+        train_expert(task, run, task_config(task), progress=progress)
         export_stages(run, task, folder, half=False)
     return str(folder)
 

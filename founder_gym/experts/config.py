@@ -37,6 +37,9 @@ class ExpertConfig:
             (policies of increasing competence, for recording a training buffer's spread).
         eval_episodes: episodes of the deterministic policy scored at each snapshot.
         torch_threads: intra-op threads (1: two runs share two cores without contention).
+        stop_at: with a value, the policy is also evaluated (and kept) at every checkpoint,
+            and the run stops early once two consecutive evaluations reach this normalised
+            score; None runs the whole budget.
     """
 
     algorithm: str = "sac"
@@ -58,6 +61,7 @@ class ExpertConfig:
     snapshots: tuple[float, ...] = (0.1, 0.25, 0.5, 1.0)
     eval_episodes: int = 5
     torch_threads: int = 1
+    stop_at: float | None = None
 
     def __post_init__(self) -> None:
         if self.algorithm not in ALGORITHMS:
@@ -136,6 +140,32 @@ TASK_STEPS: dict[str, int] = {
     "reach-bottom-left": 20_000,
     "reach-bottom-right": 20_000,
 }
+
+
+# Normalised score at which a shipped expert's run stopped early (see ExpertConfig.stop_at):
+# comfortably above the issue's targets (0.8 stand/walk, 0.6 run; stickman 0.6/0.4/0.4).
+TASK_STOP: dict[str, float] = {
+    "cheetah-stand": 0.9,
+    "cheetah-run": 0.8,
+    "walker-stand": 0.9,
+    "walker-walk": 0.9,
+    "walker-run": 0.8,
+    "quadruped-stand": 0.9,
+    "quadruped-walk": 0.9,
+    "quadruped-run": 0.8,
+    "stickman-stand": 0.8,
+    "stickman-walk": 0.6,
+    "stickman-run": 0.6,
+}
+
+
+def task_config(task: str, name: str = "small", **overrides: object) -> ExpertConfig:
+    """Preset ``name`` with, for the ``small`` preset (the shipped experts'), the task's step
+    budget and early-stop score where it has them."""
+    given = (
+        {"steps": TASK_STEPS.get(task), "stop_at": TASK_STOP.get(task)} if name == "small" else {}
+    )
+    return preset(name, **{**given, **{k: v for k, v in overrides.items() if v is not None}})
 
 
 def preset(name: str, **overrides: object) -> ExpertConfig:

@@ -171,16 +171,34 @@ def snapshot_path(run: str | Path, task: str, fraction: float) -> Path:
     return Path(run) / "snapshots" / f"{task}-{round(100 * fraction):03d}.safetensors"
 
 
+def stage_snapshots(run: str | Path, task: str) -> dict[str, Path]:
+    """The snapshot of a run that each stage is taken from: the one at the stage's fraction
+    of the run (of the steps it actually ran, when it stopped early and kept a snapshot at
+    every checkpoint: the nearest of those)."""
+    final = snapshot_path(run, task, 1.0)
+    every = sorted((Path(run) / "snapshots").glob(f"{task}-step*.json"))
+    if not every or not final.with_suffix(".json").exists():
+        return {s: snapshot_path(run, task, f) for s, f in STAGE_FRACTIONS.items()}
+    steps = {p: json.loads(p.read_text())["env_steps"] for p in every}
+    last = json.loads(final.with_suffix(".json").read_text())["env_steps"]
+    chosen = {"final": final}
+    for stage, fraction in STAGE_FRACTIONS.items():
+        if stage != "final":
+            nearest = min(steps, key=lambda p: abs(steps[p] - fraction * last))
+            chosen[stage] = nearest.with_suffix(".safetensors")
+    return {s: chosen[s] for s in STAGES}
+
+
 def export_stages(run: str | Path, task: str, out: str | Path, half: bool = True) -> list[Path]:
-    """Copy a training run's snapshots at :data:`STAGE_FRACTIONS` to
+    """Copy a training run's stage snapshots (:func:`stage_snapshots`) to
     ``out/{task}-{stage}.safetensors`` (``float16`` by default, as shipped).
 
     Raises:
         CheckpointError: a snapshot is missing (the run has not got that far).
     """
     written = []
-    for stage, fraction in STAGE_FRACTIONS.items():
-        actor, record = load_actor(snapshot_path(run, task, fraction))
+    for stage, source in stage_snapshots(run, task).items():
+        actor, record = load_actor(source)
         if record["task"] != task:
             raise CheckpointError(f"{run}: a run of {record['task']}, not {task}")
         record = {k: v for k, v in record.items() if k != "format"} | {"stage": stage}

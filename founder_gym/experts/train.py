@@ -132,6 +132,9 @@ def _check_run_config(run: Path, payload: dict[str, Any]) -> None:
     payload = json.loads(json.dumps(payload))  # tuples as the JSON file holds them (lists)
     if path.exists():
         saved = json.loads(path.read_text())
+        # Fields added since the run started take their defaults (what the run trained with).
+        defaults = json.loads(json.dumps(ExpertConfig().to_json()))
+        saved["config"] = {**defaults, **saved.get("config", {})}
         mine = {k: v for k, v in payload.items() if k != "config"}
         theirs = {k: v for k, v in saved.items() if k != "config"}
         same_config = {**saved.get("config", {}), "steps": None} == {
@@ -181,10 +184,11 @@ def train_expert(
     buffer = ReplayBuffer(config.steps, state_dim, action_dim)
     rng = np.random.default_rng(seed)
     saved = _read_checkpoint(run, sac)
-    step, episodes, recent, wall = 0, 0, [], 0.0
+    step, episodes, recent, wall, evals, stopped = 0, 0, [], 0.0, [], False
     if saved is not None:
         step, episodes, recent = saved["step"], saved["episodes"], saved["recent"]
         wall = float(saved.get("wall_seconds", 0.0))
+        evals, stopped = saved.get("evals", []), bool(saved.get("stopped_early", False))
         buffer.load_chunks(run, config.checkpoint_every, step)
         rng.bit_generator.state = saved["numpy_rng"]
         torch.set_rng_state(torch.tensor(saved["torch_rng"], dtype=torch.uint8))
@@ -198,7 +202,7 @@ def train_expert(
     obs, _ = env.reset(seed=int(rng.integers(2**31)))
     episode_return = 0.0
     try:
-        while step < config.steps:
+        while step < config.steps and not stopped:
             state = obs["state"]
             if step < config.learning_starts:
                 action = rng.uniform(-1.0, 1.0, action_dim).astype(np.float32)
@@ -228,6 +232,13 @@ def train_expert(
                     str(_snapshot(run, sac, task, step, snapshot_steps[step], config, writer))
                 )
             if step % config.checkpoint_every == 0:
+                if config.stop_at is not None:
+                    evals.append([step, _checkpoint_eval(run, sac, task, step, config, writer)])
+                    stopped = len(evals) >= 2 and min(e[1] for e in evals[-2:]) >= config.stop_at
+                    if stopped and step != config.steps:  # the run's final snapshot
+                        report.snapshots.append(
+                            str(_snapshot(run, sac, task, step, 1.0, config, writer))
+                        )
                 buffer.save_chunks(run, config.checkpoint_every)
                 _write_checkpoint(
                     run,
@@ -239,6 +250,8 @@ def train_expert(
                         "numpy_rng": rng.bit_generator.state,
                         "torch_rng": torch.get_rng_state().tolist(),
                         "wall_seconds": wall + time.perf_counter() - start,
+                        "evals": evals,
+                        "stopped_early": stopped,
                     },
                 )
                 # The next episode starts fresh after a resume: so does this one.
@@ -251,7 +264,7 @@ def train_expert(
     report.steps = step
     report.seconds = time.perf_counter() - start
     summary_path = run / SUMMARY_FILE
-    if step >= config.steps and not summary_path.exists():
+    if (step >= config.steps or stopped) and not summary_path.exists():
         final = run / SNAPSHOT_DIR / f"{task}-100.json"
         record = json.loads(final.read_text()) if final.exists() else {}
         summary = {
@@ -259,6 +272,7 @@ def train_expert(
             "algorithm": config.algorithm,
             "env_steps": step,
             "wall_seconds": wall + report.seconds,
+            "stopped_early": stopped,
             "eval_return": record.get("eval_return"),
             "eval_normalized": record.get("eval_normalized"),
         }
@@ -272,15 +286,29 @@ def train_expert(
     return report
 
 
-def _snapshot(
-    run: Path, sac: SAC, task: str, step: int, fraction: float, config: ExpertConfig, writer: Any
-) -> Path:
-    """Evaluate the actor and keep it as ``snapshots/{task}-{percent:03d}.safetensors``."""
+def _checkpoint_eval(
+    run: Path, sac: SAC, task: str, step: int, config: ExpertConfig, writer: Any
+) -> float:
+    """Evaluate the actor at a checkpoint and keep it as ``snapshots/{task}-step{N}``;
+    returns its normalised score."""
     score = evaluate_actor(sac, task, config.eval_episodes, seed=10_000)
     normalized = normalized_score(task, score)
-    writer.add_scalar("eval/return", score, step)
-    writer.add_scalar("eval/normalized", normalized, step)
-    record = {
+    writer.add_scalar("eval/checkpoint_normalized", normalized, step)
+    record = _actor_record(sac, task, step, step / config.steps, config, score, normalized)
+    save_actor(sac.actor, record, run / SNAPSHOT_DIR / f"{task}-step{step:09d}.safetensors")
+    return normalized
+
+
+def _actor_record(
+    sac: SAC,
+    task: str,
+    step: int,
+    fraction: float,
+    config: ExpertConfig,
+    score: float,
+    normalized: float,
+) -> dict[str, Any]:
+    return {
         "algorithm": config.algorithm,
         "task": task,
         "state_dim": sac.actor.net[0].in_features,
@@ -293,6 +321,17 @@ def _snapshot(
         "eval_normalized": normalized,
         "eval_episodes": config.eval_episodes,
     }
+
+
+def _snapshot(
+    run: Path, sac: SAC, task: str, step: int, fraction: float, config: ExpertConfig, writer: Any
+) -> Path:
+    """Evaluate the actor and keep it as ``snapshots/{task}-{percent:03d}.safetensors``."""
+    score = evaluate_actor(sac, task, config.eval_episodes, seed=10_000)
+    normalized = normalized_score(task, score)
+    writer.add_scalar("eval/return", score, step)
+    writer.add_scalar("eval/normalized", normalized, step)
+    record = _actor_record(sac, task, step, fraction, config, score, normalized)
     return save_actor(
         sac.actor, record, run / SNAPSHOT_DIR / f"{task}-{round(100 * fraction):03d}.safetensors"
     )
