@@ -71,10 +71,8 @@ def _eval(args: argparse.Namespace, console: Console) -> int:
 
     expert = load_expert(args.task, args.stage, args.noise, path=args.expert)
     score = evaluate_expert(expert, args.task, args.episodes, seed=args.seed)
-    console.print(
-        f"{args.episodes} episodes: mean return {score.mean_return:.1f}, "
-        f"success rate {score.success_rate:.2f}"
-    )
+    success = f", success rate {score.success_rate:.2f}" if score.metric == "success" else ""
+    console.print(f"{args.episodes} episodes: mean return {score.mean_return:.1f}{success}")
     print(score.line())  # the last line, plain for scripts
     return 0
 
