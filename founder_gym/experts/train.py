@@ -189,7 +189,8 @@ def train_expert(
         step, episodes, recent = saved["step"], saved["episodes"], saved["recent"]
         wall = float(saved.get("wall_seconds", 0.0))
         evals, stopped = saved.get("evals", []), bool(saved.get("stopped_early", False))
-        buffer.load_chunks(run, config.checkpoint_every, step)
+        if not (stopped or step >= config.steps):  # a finished run needs no buffer
+            buffer.load_chunks(run, config.checkpoint_every, step)
         rng.bit_generator.state = saved["numpy_rng"]
         torch.set_rng_state(torch.tensor(saved["torch_rng"], dtype=torch.uint8))
     report = TrainReport(task, step, 0.0)
