@@ -10,6 +10,7 @@ import numpy as np
 from founder_gym.experts.load import Expert
 from founder_gym.tasks import get_task, normalized_score
 
+# Domains whose envs take pixels=False (physics only, nothing rendered).
 PIXEL_FREE = ("cheetah", "walker", "stickman", "quadruped", "kitchen")
 
 

@@ -35,12 +35,12 @@ from tqdm import tqdm
 from founder_gym.common.checkpoint_io import load_weights, read_weights
 from founder_gym.common.errors import CheckpointError
 from founder_gym.experts.config import ExpertConfig
+from founder_gym.experts.evaluate import PIXEL_FREE, evaluate_expert
 from founder_gym.experts.replay import ReplayBuffer
 from founder_gym.experts.sac import SAC
-from founder_gym.experts.store import save_actor
+from founder_gym.experts.store import ActorExpert, save_actor
 from founder_gym.tasks import get_task, normalized_score
 
-RENDERED_DOMAINS = ("cheetah", "walker", "stickman", "quadruped", "kitchen")
 CONFIG_FILE = "config.json"
 CHECKPOINT_DIR = "checkpoint"
 SNAPSHOT_DIR = "snapshots"
@@ -54,7 +54,7 @@ def make_state_env(task: str, seed: int | None = None) -> gym.Env:
     import founder_gym.registry  # noqa: F401  (registers the ids)
 
     spec = get_task(task)
-    kwargs: dict[str, Any] = {"pixels": False} if spec.domain in RENDERED_DOMAINS else {}
+    kwargs: dict[str, Any] = {"pixels": False} if spec.domain in PIXEL_FREE else {}
     env = gym.make(spec.env_id, **kwargs)
     if not isinstance(env.action_space, gym.spaces.Box):
         raise ValueError(
@@ -67,20 +67,8 @@ def make_state_env(task: str, seed: int | None = None) -> gym.Env:
 def evaluate_actor(sac_or_actor: Any, task: str, episodes: int, seed: int) -> float:
     """Mean ground-truth return of the deterministic actor over ``episodes`` episodes."""
     actor = getattr(sac_or_actor, "actor", sac_or_actor)
-    env = make_state_env(task)
-    returns = []
-    for episode in range(episodes):
-        obs, _ = env.reset(seed=seed + episode)
-        done, total = False, 0.0
-        while not done:
-            state = torch.as_tensor(obs["state"])[None]
-            action = actor.act(state, deterministic=True)[0].numpy()
-            obs, reward, terminated, truncated, _ = env.step(action)
-            total += reward
-            done = terminated or truncated
-        returns.append(total)
-    env.close()
-    return float(np.mean(returns))
+    record = {"task": task, "state_dim": actor.net[0].in_features}
+    return evaluate_expert(ActorExpert(actor, record), task, episodes, seed).mean_return
 
 
 @dataclass
