@@ -9,6 +9,7 @@ dataclass's ``TypeError``.
 from __future__ import annotations
 
 import dataclasses
+import os
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -18,6 +19,23 @@ from safetensors.torch import load_file
 from founder_gym.common.errors import CheckpointError
 
 C = TypeVar("C")
+
+
+def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` through a fsynced temporary file and an atomic rename: a
+    kill leaves the previous file or the new one, never a part."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        with open(tmp, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return path
 
 
 def read_weights(path: str | Path) -> dict[str, torch.Tensor]:

@@ -13,7 +13,6 @@ shape: nothing is unpickled.
 from __future__ import annotations
 
 import json
-import os
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -23,7 +22,7 @@ import torch
 from safetensors import safe_open
 from safetensors.torch import save
 
-from founder_gym.common.checkpoint_io import load_weights, require_keys
+from founder_gym.common.checkpoint_io import atomic_write_bytes, load_weights, require_keys
 from founder_gym.common.errors import CheckpointError
 from founder_gym.experts.sac import Actor
 
@@ -55,19 +54,8 @@ def save_actor(actor: Actor, record: dict[str, Any], path: Path, half: bool = Fa
     dtype = torch.float16 if half else torch.float32
     tensors = {k: v.detach().to(dtype).contiguous() for k, v in actor.state_dict().items()}
     data = save(tensors, metadata={RECORD_KEY: json.dumps(record)})
-    path.parent.mkdir(parents=True, exist_ok=True)
-    for target, payload in ((path, data), (path.with_suffix(".json"), None)):
-        tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
-        if payload is None:
-            payload = (json.dumps(record, indent=1) + "\n").encode()
-        try:
-            with open(tmp, "wb") as f:
-                f.write(payload)
-                f.flush()
-                os.fsync(f.fileno())
-            os.replace(tmp, target)
-        finally:
-            tmp.unlink(missing_ok=True)
+    atomic_write_bytes(path, data)
+    atomic_write_bytes(path.with_suffix(".json"), (json.dumps(record, indent=1) + "\n").encode())
     return path
 
 
