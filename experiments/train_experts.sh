@@ -1,7 +1,8 @@
 #!/bin/bash
 # Train every shipped DMC expert, two at a time (one per core), resumably: rerun it after an
 # interruption and each run continues from its last checkpoint (a finished one returns at once).
-# Then export the stages:  for t in ...; do founder-gym expert export "$t"; done
+# A task whose final expert is already shipped (founder_gym/experts/weights) is skipped unless
+# RETRAIN=1. Then export the stages:  for t in ...; do founder-gym expert export "$t"; done
 # Usage: experiments/train_experts.sh [LOG_DIR]
 set -u
 cd "$(dirname "$0")/.."
@@ -9,11 +10,16 @@ logs=${1:-runs/experts/logs}
 mkdir -p "$logs"
 lane() {
   for task in "$@"; do
+    if [ "${RETRAIN:-0}" != 1 ] && [ -f "founder_gym/experts/weights/$task-final.safetensors" ]; then
+      echo "=== $(date -u +%FT%TZ) skip $task (shipped)" >> "$logs/lanes.log"
+      continue
+    fi
     echo "=== $(date -u +%FT%TZ) start $task" >> "$logs/lanes.log"
     .venv/bin/founder-gym expert train "$task" >> "$logs/$task.log" 2>&1
     echo "=== $(date -u +%FT%TZ) end $task rc=$?" >> "$logs/lanes.log"
   done
 }
-lane cheetah-stand walker-stand quadruped-stand stickman-stand quadruped-walk stickman-walk walker-walk &
-lane cheetah-run walker-run quadruped-run stickman-run &
+# Shortest budgets first in each lane, so the most experts finish in a bounded session.
+lane cheetah-stand walker-stand quadruped-stand stickman-stand quadruped-walk walker-walk &
+lane cheetah-run walker-run quadruped-run stickman-walk stickman-run &
 wait

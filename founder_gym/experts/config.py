@@ -143,19 +143,20 @@ TASK_STEPS: dict[str, int] = {
 
 
 # Normalised score at which a shipped expert's run stopped early (see ExpertConfig.stop_at):
-# comfortably above the targets (0.8 stand/walk, 0.6 run; stickman 0.6/0.4/0.4).
+# 0.1 above the targets (0.8 stand/walk, 0.6 run; stickman 0.6/0.4/0.4), so that a
+# run ends as soon as it reliably clears its target.
 TASK_STOP: dict[str, float] = {
     "cheetah-stand": 0.9,
-    "cheetah-run": 0.8,
+    "cheetah-run": 0.8,  # trained before the stops were lowered to target + 0.1
     "walker-stand": 0.9,
     "walker-walk": 0.9,
-    "walker-run": 0.8,
+    "walker-run": 0.7,
     "quadruped-stand": 0.9,
     "quadruped-walk": 0.9,
-    "quadruped-run": 0.8,
-    "stickman-stand": 0.8,
-    "stickman-walk": 0.6,
-    "stickman-run": 0.6,
+    "quadruped-run": 0.7,
+    "stickman-stand": 0.7,
+    "stickman-walk": 0.5,
+    "stickman-run": 0.5,
 }
 
 
