@@ -321,3 +321,69 @@ def test_a_behaviour_step_trains_only_the_actor_and_critic():
     assert any(
         not torch.equal(a, b) for a, b in zip(critic0, learner.critic.parameters(), strict=True)
     )
+
+
+def _goal_states(lengths=(30, 20, 25), deter=4, stoch=2, classes=3):
+    """Encoded states whose ``deter`` holds (episode, step): a goal's row is readable."""
+    from founder_gym.grounding.states import EncodedStates
+
+    episodes = []
+    for e, n in enumerate(lengths):
+        h = torch.zeros(n, deter)
+        h[:, 0], h[:, 1] = float(e), torch.arange(n).float()
+        probs = torch.softmax(torch.randn(n, stoch, classes), -1)
+        episodes.append({"deter": h, "probs": probs})
+    return EncodedStates.from_episodes(episodes)
+
+
+def test_dataset_goals_come_from_the_future_other_episodes_and_the_mapping():
+    from founder_gym.behavior.config import UniversalConfig
+    from founder_gym.behavior.goals import DatasetGoals
+
+    states = _goal_states()
+    gen = torch.Generator().manual_seed(0)
+    rows = torch.arange(len(states))
+    future = DatasetGoals(states, UniversalConfig(1.0, 0.0, 0.0, max_future=5))(rows, gen)
+    ep, step = states.episode[rows].float(), states.step[rows].float()
+    assert torch.equal(future[:, 0], ep)  # same episode
+    ahead = future[:, 1] - step
+    last = torch.from_numpy(states.lengths)[states.episode[rows]] - 1
+    assert ((ahead >= 1) & (ahead <= 5) | (step == last.float())).all()
+    assert (future[:, 1] <= last.float()).all()  # never past the episode's end
+    assert future.shape == (len(states), states.feat_size)
+    other = DatasetGoals(states, UniversalConfig(0.0, 1.0, 0.0))(rows, gen)
+    assert (other[:, 0] != ep).all()
+
+    class Mapping:  # Q(e) as a fixed marker goal per embedding
+        def goal(self, embed, sample=False, generator=None):
+            return embed[:, :1].expand(-1, states.feat_size) * 0 - 7.0
+
+    embed = torch.randn(len(states), 8)
+    mixed = DatasetGoals(states, UniversalConfig(0.4, 0.3, 0.3), False, embed, Mapping(), 8)
+    goals = mixed(rows, gen)
+    share = (goals[:, 0] == -7.0).float().mean()
+    assert 0.15 < share < 0.45, share
+    with pytest.raises(ValueError, match="sum to 1"):
+        UniversalConfig(0.5, 0.5, 0.5)
+    with pytest.raises(ValueError, match="clip embeddings and the mapping"):
+        DatasetGoals(states, UniversalConfig())
+    with pytest.raises(ValueError, match="pair row for row"):
+        DatasetGoals(states, UniversalConfig(), False, embed[:5], Mapping())
+
+
+def test_a_universal_policy_takes_a_new_goal_when_an_envs_prompt_changes():
+    from founder_gym.behavior.policy import GoalRequest
+
+    wm, actor, _ = _untrained_policy_parts(False)
+    feat = wm.config.feat_size
+    fns = {k: (lambda n, g, k=k: torch.full((n, feat), float(k))) for k in (1, 2, 3)}
+    policy = GoalPolicy(wm, actor, None, goal_every=100, seed=0)
+    frames = np.zeros((POLICY_EPISODES, SIZE, SIZE, 3), np.uint8)
+    keys = np.array([1, 1, 2, 2])
+    _, state = policy.act(frames, goals=GoalRequest(keys, fns))
+    assert (state[4][:, 0] == keys).all()
+    keys = np.array([1, 3, 2, 2])  # env 1 is told another prompt mid-episode
+    _, state = policy.act(frames, state, np.zeros(4, bool), goals=GoalRequest(keys, fns))
+    assert (state[4][:, 0] == keys).all() and (state[5] == keys).all()
+    with pytest.raises(ValueError, match="GoalRequest"):
+        policy.act(frames)

@@ -20,6 +20,24 @@ def test_learn_refuses_bad_prompt_videos(tmp_path, capsys):
     assert "no prompt video" in capsys.readouterr().out
 
 
+def test_learn_takes_a_prompt_or_universal(tmp_path, capsys):
+    base = ["learn", "reach", "--dataset", str(tmp_path), "--out", str(tmp_path / "a")]
+    assert main(base) == 2
+    assert "give a prompt (--prompt, --prompt-video or --task) or --universal" in (
+        capsys.readouterr().out
+    )
+    assert main([*base, "--prompt", "go left", "--universal"]) == 2
+    assert "not both" in capsys.readouterr().out
+    assert main([*base, "--universal", "--from-universal"]) == 2
+    assert "fine-tunes a prompt's policy" in capsys.readouterr().out
+
+
+def test_ground_refuses_a_folder_that_is_no_run(tmp_path, capsys):
+    args = ["ground", str(tmp_path), "--prompt", "go left", "--out", str(tmp_path / "g.png")]
+    assert main(args) == 2
+    assert "not a FOUNDER run directory" in capsys.readouterr().out
+
+
 def test_evaluate_refuses_a_missing_agent(tmp_path, capsys):
     assert main(["evaluate", str(tmp_path / "none"), "--task", "reach-top-left"]) == 2
     assert "not a saved FOUNDER agent" in capsys.readouterr().out

@@ -390,3 +390,121 @@ def test_report_links_every_stage_and_the_evaluation(trained, tmp_path):
     for target in re.findall(r"!\[[^]]*\]\(([^)]+)\)", page):  # every picture exists
         assert (out.parent / target).is_file(), target
     assert main(["report", str(tmp_path / "nothing")]) == 2
+
+
+def test_a_per_prompt_agent_warns_once_that_it_ignores_another_prompt(trained):
+    agent, _, _ = trained
+    agent.learn_prompt(get_task(TASK).prompt)  # done before: no training
+    obs = gym.make(get_task(TASK).env_id, **ENV).reset(seed=0, options={"prompt": "go down"})[0]
+    with pytest.warns(UserWarning, match="ignores the observation's prompt 'go down'"):
+        agent.predict(obs, deterministic=True)
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        agent.predict(obs, deterministic=True)  # said once per prompt
+        own = dict(obs, prompt=get_task(TASK).prompt)
+        agent.predict(own, deterministic=True)  # its own prompt: nothing to say
+    assert agent.kind == "per-prompt"
+
+
+def test_universal_agent_fine_tuning_sampled_goals_and_the_goal_picture(trained, tmp_path):
+    from founder_gym.agents.universal import universal_init
+    from founder_gym.cli.main import main
+
+    agent, data, root = trained
+    universal = Founder(
+        "reach",
+        vlm=agent.vlm,
+        preset="tiny",
+        run_dir=agent.run,
+        progress=False,
+        config=agent._config,
+    )
+    universal.learn(data, total_steps=60)
+    init = universal_init(universal.layout, "temporal_distance", 0)
+    # a prompt's policy starts from the universal actor and critic
+    tuned = Founder(
+        "reach",
+        vlm=agent.vlm,
+        preset="tiny",
+        run_dir=agent.run,
+        progress=False,
+        config=agent._config,
+        stage_steps={"behavior": 1},
+    )
+    tuned.learn_prompt("go to the upper left", from_universal=True)
+    first = tuned.parts.learner.state_dict()
+    moved = [k for k in init if "actor.net" in k and not torch.equal(init[k], first[k])]
+    assert moved and len(moved) <= len([k for k in init if "actor.net" in k])
+    assert tuned.parts.behavior_dir.name.endswith("-from-universal-seed0")
+    # a seeded stochastic rollout with sampled goals repeats exactly
+    env_id = get_task(TASK).env_id
+    sampled = Founder(
+        "reach",
+        vlm=agent.vlm,
+        preset="tiny",
+        run_dir=agent.run,
+        progress=False,
+        config=replace(agent._config, behavior=replace(agent._config.behavior, goal_sample=True)),
+        seed=1,  # its own folder: universal/temporal_distance-seed1
+    )
+    sampled.learn_universal(60)
+    runs = [
+        founder_gym.evaluate(
+            sampled, env_id, n_episodes=2, max_steps=20, env_kwargs=ENV, deterministic=False, seed=4
+        )
+        for _ in range(2)
+    ]
+    assert runs[0]["rewards"] != runs[1]["rewards"]  # the generator moved on
+    reloaded = Founder.load(sampled.save(tmp_path / "sampled"), vlm=agent.vlm, progress=False)
+    assert reloaded.kind == "universal" and reloaded.parts.behavior.goal_sample
+    again = founder_gym.evaluate(
+        reloaded, env_id, n_episodes=2, max_steps=20, env_kwargs=ENV, deterministic=False, seed=4
+    )
+    assert again["rewards"] == runs[0]["rewards"]
+    # WM-CLIP's goal is no world-model state: no universal policy
+    with pytest.raises(ValueError, match="no universal policy"):
+        _baseline(agent, root, "wm_clip").learn_universal(10)
+    # the goal picture: z_g and the heads decoded, the nearest dataset frames by D
+    out = tmp_path / "goal.png"
+    vlm = str(root / "mini.safetensors")
+    assert (
+        main(
+            [
+                "ground",
+                str(agent.run),
+                "--prompt",
+                "top left",
+                "--out",
+                str(out),
+                "--model",
+                vlm,
+                "--nearest",
+                "4",
+            ]
+        )
+        == 0
+    )
+    record = json.loads(out.with_suffix(".json").read_text())
+    assert len(record["nearest"]) == 4 and record["heads"] == agent._config.mapping.ensemble
+    assert sorted(n["distance"] for n in record["nearest"]) == [
+        n["distance"] for n in record["nearest"]
+    ]
+    from PIL import Image
+
+    assert Image.open(out).size[0] >= (1 + record["heads"]) * 32
+    # the report shows the goal of each text prompt an agent was evaluated with
+    from founder_gym.eval.evaluate import write_evaluation
+
+    saved = tuned.save(tmp_path / "tuned")
+    result = founder_gym.evaluate(tuned, env_id, n_episodes=1, max_steps=5, env_kwargs=ENV)
+    write_evaluation(saved, result, 0)
+    page = tmp_path / "report.md"
+    args = ["report", str(agent.run), "--agents", str(saved), "--out", str(page)]
+    assert main([*args, "--model", vlm]) == 0
+    text = page.read_text()
+    assert "## Goals of the evaluated prompts" in text and "no picture" not in text
+    assert "'go to the upper left':\n\n![goal](" in text
+    for target in re.findall(r"!\[goal\]\(([^)]+)\)", text):
+        assert (page.parent / target).is_file(), target

@@ -13,9 +13,7 @@ pretraining serves many prompts. The reward method (FOUNDER or a baseline) is on
 
 from __future__ import annotations
 
-import hashlib
-import json
-import re
+import logging
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -24,15 +22,24 @@ import numpy as np
 import torch
 
 from founder_gym.agents.founder_files import (
+    FILES,
     FounderParts,
     read_agent_meta,
     read_parts,
     write_agent,
 )
+from founder_gym.agents.prompt_goals import (
+    IgnoredPrompts,
+    PromptGoals,
+    observation_prompts,
+    prompt_digest,
+    prompt_key,
+)
 from founder_gym.agents.stages import (
     FounderConfig,
     pretrain_grounding,
     pretrain_world_model,
+    record_pretraining,
     with_stage_steps,
 )
 from founder_gym.agents.stages import preset as stage_preset
@@ -42,14 +49,6 @@ from founder_gym.data.dataset import OfflineDataset
 from founder_gym.data.storage import DatasetError
 from founder_gym.methods import check_method, get_method
 from founder_gym.tasks import resolve_domain
-
-
-def prompt_key(prompt: str | np.ndarray) -> str:
-    """A directory name for a prompt: its words (text) or a hash (video)."""
-    if isinstance(prompt, str):
-        words = re.sub(r"[^a-z0-9]+", "-", prompt.lower()).strip("-")[:48]
-        return f"{words}-{hashlib.sha256(prompt.encode()).hexdigest()[:8]}"
-    return f"video-{hashlib.sha256(np.ascontiguousarray(prompt).tobytes()).hexdigest()[:12]}"
 
 
 class Founder:
@@ -108,9 +107,15 @@ class Founder:
         self.layout = RunLayout(Path(run_dir or f"runs/founder/{self.domain}-{preset}"))
         self.policy: GoalPolicy | None = None
         self.prompt: str | None = None
+        self.universal = False
         self.parts: FounderParts | None = None
         self._dataset: OfflineDataset | None = None
         self._identity: str | None = None
+        self._prompt_id: int | None = None
+        self._prompt_goals: PromptGoals | None = None
+        self._aligner_file: Path | None = None
+        self._aligner: Any = None
+        self._ignored = IgnoredPrompts()
 
     @property
     def run(self) -> Path:
@@ -181,12 +186,50 @@ class Founder:
     def learn(
         self,
         dataset: str | Path | OfflineDataset,
-        prompt: str | np.ndarray,
+        prompt: str | np.ndarray | None = None,
         total_steps: int | None = None,
     ) -> Founder:
-        """Pretrain (what is missing) and learn a policy for ``prompt``."""
+        """Pretrain (what is missing) and learn a policy for ``prompt``, or, without a
+        prompt, the universal policy that acts on any prompt it is given at rollout."""
         self.pretrain(dataset)
+        if prompt is None:
+            return self.learn_universal(total_steps)
         return self.learn_prompt(prompt, total_steps)
+
+    def learn_universal(self, total_steps: int | None = None) -> Founder:
+        """Learn (or resume) the universal policy on the pretrained stages: goals drawn from
+        the dataset, the method's reward; then ``predict`` grounds the prompt of each env's
+        observation (cached per prompt) and acts toward it with no training.
+
+        Raises:
+            ValueError: a reward method whose goal is not a world-model state.
+        """
+        from founder_gym.agents.universal import UNIVERSAL_PROMPT, train_universal, wm_image_size
+
+        config = self.config(wm_image_size(self.layout))
+        parts = train_universal(
+            self.layout,
+            self.method,
+            self.vlm.identity,
+            config,
+            self.seed,
+            self._dataset,
+            total_steps,
+            self.progress,
+        )
+        self.prompt, self.universal, self._prompt_id = UNIVERSAL_PROMPT, True, None
+        self._set_parts(parts)
+        self._summarize_health()
+        return self
+
+    @property
+    def kind(self) -> str:
+        """``"universal"`` (acts on the observation's prompt) or ``"per-prompt"``."""
+        return "universal" if self.universal else "per-prompt"
+
+    def __repr__(self) -> str:
+        prompt = "any prompt" if self.universal else f"prompt {self.prompt!r}"
+        return f"Founder({self.domain!r}, {self.kind}, reward={self.reward!r}, {prompt})"
 
     def goal_embedding(self, prompt: str | np.ndarray) -> torch.Tensor:
         """``(1, dim)`` VLM embedding of a text (through the aligner) or 8-frame video prompt.
@@ -199,9 +242,12 @@ class Founder:
         if isinstance(prompt, str):
             if not prompt.strip():
                 raise ValueError("the text prompt is empty")
-            aligner = load_aligner(self.layout.aligner(self.vlm.identity), self.vlm.identity)
+            if self._aligner is None:
+                path = self._aligner_file or self.layout.aligner(self.vlm.identity)
+                self._aligner = load_aligner(path, self.vlm.identity)
             with torch.no_grad():
-                return torch.nn.functional.normalize(aligner(self.vlm.embed_text([prompt])), dim=-1)
+                text = self.vlm.embed_text([prompt])
+                return torch.nn.functional.normalize(self._aligner(text), dim=-1)
         if isinstance(prompt, np.ndarray):
             if prompt.ndim != 4:
                 raise ValueError(
@@ -212,8 +258,21 @@ class Founder:
             f"a prompt must be a str or a uint8 (F, H, W, 3) array, got {type(prompt).__name__}"
         )
 
-    def learn_prompt(self, prompt: str | np.ndarray, total_steps: int | None = None) -> Founder:
-        """Learn (or resume) the policy for ``prompt`` on the pretrained stages."""
+    def learn_prompt(
+        self,
+        prompt: str | np.ndarray,
+        total_steps: int | None = None,
+        from_universal: bool = False,
+    ) -> Founder:
+        """Learn (or resume) the policy for ``prompt`` on the pretrained stages.
+
+        Args:
+            prompt: text or a uint8 ``(F, H, W, 3)`` video.
+            total_steps: behaviour steps in place of the preset's.
+            from_universal: start from the universal policy's actor and critic (trained
+                first with :meth:`learn_universal`); the policy has its own folder
+                (``{reward}-{prompt}-from-universal-seed{k}``).
+        """
         from founder_gym.behavior.train import train_behavior
         from founder_gym.grounding.train import load_mapping, load_states
         from founder_gym.methods.base import GoalContext
@@ -230,7 +289,13 @@ class Founder:
         objective = self.method.objective(
             GoalContext(wm_run, wm, mapping, embed, self.vlm.identity, config)
         )
-        out = self.layout.behavior(self.reward, prompt_key(prompt), self.seed)
+        key = prompt_key(prompt) + ("-from-universal" if from_universal else "")
+        out = self.layout.behavior(self.reward, key, self.seed)
+        init = None
+        if from_universal:
+            from founder_gym.agents.universal import universal_init
+
+            init = universal_init(self.layout, self.reward, self.seed)
         meta = {
             "prompt": prompt if isinstance(prompt, str) else "<video>",
             "reward": self.reward,
@@ -248,8 +313,11 @@ class Founder:
             {"goal": objective.goal, "embedding": embed},
             resume=(out / "checkpoint").exists(),
             progress=self.progress,
+            init=init,
         )
-        self.prompt = meta["prompt"]
+        meta["from_universal"] = from_universal
+        self.prompt, self.universal = meta["prompt"], False
+        self._prompt_id = prompt_digest(prompt)
         parts = FounderParts(
             wm,
             learner,
@@ -281,8 +349,16 @@ class Founder:
             print(table)
 
     def _set_parts(self, parts: FounderParts) -> None:
-        goal_fn = self.method.goal_fn(parts.goal, parts.embedding, parts.mapping, parts.behavior)
         self.parts = parts
+        goal_fn = None
+        if self.universal:
+            self._prompt_goals = PromptGoals(
+                self.goal_embedding, parts.mapping, parts.behavior.goal_sample, self._grounded
+            )
+        else:
+            goal_fn = self.method.goal_fn(
+                parts.goal, parts.embedding, parts.mapping, parts.behavior
+            )
         self.policy = GoalPolicy(
             parts.wm,
             parts.learner.actor,
@@ -291,6 +367,21 @@ class Founder:
             parts.discrete,
             self.seed,
         )
+
+    def _grounded(self, prompt: str | np.ndarray, seconds: float) -> None:
+        shown = prompt if isinstance(prompt, str) else f"<video {prompt.shape}>"
+        logging.getLogger("founder_gym").info("grounded %r in %.3f s", shown, seconds)
+
+    def ground(self, prompt: str | np.ndarray) -> torch.Tensor:
+        """``(1, F)`` the goal state ``z_g`` (mean of ``Q(z | e_g)``) of ``prompt``.
+
+        Raises:
+            RuntimeError: no learned or loaded policy (its mapping grounds the prompt).
+        """
+        if self.parts is None:
+            raise RuntimeError("no policy yet: call learn(...) or Founder.load(...)")
+        with torch.no_grad():
+            return self.parts.mapping.goal(self.goal_embedding(prompt))
 
     # -- acting ---------------------------------------------------------------------------
     def predict(
@@ -301,7 +392,14 @@ class Founder:
         deterministic: bool = False,
     ) -> tuple[np.ndarray, PolicyState]:
         """stable-baselines3's ``predict``: ``observation`` is the env's dict (or its
-        ``image``), single ``(S, S, 3)`` or batched ``(N, S, S, 3)``."""
+        ``image``), single ``(S, S, 3)`` or batched ``(N, S, S, 3)``.
+
+        A universal agent reads each env's prompt from the dict (``prompt``, or
+        ``prompt_video`` when the text is empty), grounds a new prompt once (cached) and
+        acts toward it; an env whose prompt changes mid-episode gets its new goal at once.
+        A per-prompt agent acts toward the prompt it was trained for and warns, once per
+        prompt, when the observation tells another (it never raises for it).
+        """
         if self.policy is None:
             raise RuntimeError(
                 "no policy yet: call learn(...) / learn_prompt(...) or Founder.load(...)"
@@ -315,52 +413,24 @@ class Founder:
         single = image.ndim == 3
         if episode_start is not None:
             episode_start = np.atleast_1d(np.asarray(episode_start, bool))
+        n = 1 if single else len(image)
+        goals = None
+        if self.universal:
+            assert self._prompt_goals is not None
+            goals = self._prompt_goals.request(observation_prompts(observation, n))
+        elif self._prompt_id is not None:
+            self._ignored.check(observation, n, self._prompt_id, self.prompt)
         action, state = self.policy.act(
-            image[None] if single else image, state, episode_start, deterministic
+            image[None] if single else image, state, episode_start, deterministic, goals
         )
         return (action[0] if single else action), state
 
     # -- persistence ----------------------------------------------------------------------
     def _write_meta(self, data: OfflineDataset) -> None:
-        """``RUN/founder.json``: what the shared pretraining is (written by the first agent;
-        later agents of any reward and seed must match its domain, preset, VLM and dataset).
-
-        Raises:
-            ValueError: another domain, preset or VLM than the run's.
-            DatasetError: another dataset than the run's (the message names both).
-        """
-        from founder_gym.worldmodel.trainer import dataset_summary
-
-        summary = dataset_summary(data)
-        meta = {
-            "domain": self.domain,
-            "preset": self.preset,
-            "vlm": self.vlm.identity,
-            "dataset": summary["root"],
-            "dataset_summary": summary,
-            "pretraining_seed": self.seed,
-        }
-        path = self.layout.meta
-        if not path.exists():
-            path.write_text(json.dumps(meta, indent=2))
-            return
-        old = json.loads(path.read_text())
-        for key in ("domain", "preset", "vlm"):
-            if old.get(key) != meta[key]:
-                raise ValueError(
-                    f"{path}: the run was made with {key}={old.get(key)!r}, this agent has {meta[key]!r}; use another run_dir"
-                )
-        recorded = old.get("dataset_summary") or {"root": old.get("dataset")}
-        same = {k: v for k, v in recorded.items() if k != "root"} == {
-            k: v for k, v in summary.items() if k != "root" and k in recorded
-        }
-        if recorded.get("root") != summary["root"] or not same:
-            raise DatasetError(
-                f"{self.run} holds the pretraining of dataset {recorded.get('root')} "
-                f"({recorded}); {data.root} is another dataset ({summary}). Give this "
-                "dataset another run directory (run_dir=..., --run DIR), or remove "
-                f"{self.run} to pretrain on it there"
-            )
+        """``RUN/founder.json`` (see :func:`~founder_gym.agents.stages.record_pretraining`)."""
+        record_pretraining(
+            self.layout, data, self.domain, self.preset, self.vlm.identity, self.seed
+        )
 
     def save(self, path: str | Path) -> Path:
         """Save the current policy and every module it needs (safetensors + JSON; see
@@ -374,17 +444,21 @@ class Founder:
             "reward": self.reward,
             "seed": self.seed,
             "prompt": self.prompt,
+            "universal": self.universal,
+            "prompt_id": self._prompt_id,
             "vlm": {"name": name, "identity": self.vlm_identity},
             # where it was trained (reports link the stages' logs)
             "trained_in": {"run": str(self.run)},
         }
-        return write_agent(path, self.parts, meta)
+        aligner = self._aligner_file or self.layout.aligner(self.vlm_identity)
+        return write_agent(path, self.parts, meta, aligner if aligner.is_file() else None)
 
     @classmethod
     def load(
         cls, path: str | Path, env: str | None = None, vlm: Any = None, progress: bool = True
     ) -> Founder:
-        """Load a saved agent.
+        """Load a saved agent, universal or per-prompt (``agent.kind`` says which, and the
+        ``founder_gym`` logger records it).
 
         Args:
             path: directory written by :meth:`save`.
@@ -416,5 +490,10 @@ class Founder:
             )
         agent._identity = meta["vlm"]["identity"]
         agent.prompt = meta["prompt"]
+        agent.universal = bool(meta.get("universal", False))
+        agent._prompt_id = meta.get("prompt_id")
+        aligner = Path(path) / FILES["aligner"]
+        agent._aligner_file = aligner if aligner.is_file() else None
         agent._set_parts(read_parts(path, meta))
+        logging.getLogger("founder_gym").info("loaded %r from %s", agent, path)
         return agent

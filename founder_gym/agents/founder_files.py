@@ -6,7 +6,9 @@ reads back (safetensors + JSON, every file checked)::
     AGENT/world_model.safetensors   the world model
     AGENT/behavior.safetensors      actor, critics, normalisers
     AGENT/mapping.safetensors       Q(z | e) (goals for new samples)
-    AGENT/goal.safetensors          goal (1, G) and prompt embedding (1, E)
+    AGENT/goal.safetensors          goal (1, G) and prompt embedding (1, E) (zeros for a
+                                    universal agent, whose goals come from its prompts)
+    AGENT/aligner.safetensors       the text-to-video aligner (grounds new text prompts)
 """
 
 from __future__ import annotations
@@ -41,6 +43,7 @@ FILES = {
     "learner": "behavior.safetensors",
     "mapping": "mapping.safetensors",
     "goal": "goal.safetensors",
+    "aligner": "aligner.safetensors",
 }
 REQUIRED = ("format", "domain", "preset", "reward", "seed", "prompt", "vlm", "world_model")
 REQUIRED += ("mapping", "behavior", "discrete", "feat_size")
@@ -77,9 +80,15 @@ def _tensors(module: torch.nn.Module) -> dict[str, torch.Tensor]:
     return {k: v.detach().contiguous() for k, v in module.state_dict().items()}
 
 
-def write_agent(path: str | Path, parts: FounderParts, meta: dict[str, Any]) -> Path:
+def write_agent(
+    path: str | Path,
+    parts: FounderParts,
+    meta: dict[str, Any],
+    aligner: Path | None = None,
+) -> Path:
     """Write ``parts`` and ``meta`` (domain, preset, reward, ...) to ``path`` atomically
-    (a temporary folder replaces the old one)."""
+    (a temporary folder replaces the old one); ``aligner``, the run's aligner file, is copied
+    in so that the agent grounds new text prompts without its run."""
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
     shutil.rmtree(tmp, ignore_errors=True)
@@ -89,6 +98,8 @@ def write_agent(path: str | Path, parts: FounderParts, meta: dict[str, Any]) -> 
     save_file(_tensors(parts.mapping), str(tmp / FILES["mapping"]))
     goals = {"goal": parts.goal.detach().clone(), "embedding": parts.embedding.detach().clone()}
     save_file(goals, str(tmp / FILES["goal"]))
+    if aligner is not None:
+        shutil.copyfile(aligner, tmp / FILES["aligner"])
     full = {
         "format": AGENT_FORMAT,
         **meta,

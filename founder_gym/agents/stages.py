@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import torch
 
-from founder_gym.behavior.config import BehaviorConfig
+from founder_gym.behavior.config import BehaviorConfig, UniversalConfig
 from founder_gym.common.errors import CheckpointError
 from founder_gym.common.run_layout import RunLayout
 from founder_gym.common.training_state import CONFIG_FILE, stage_done, stage_started
@@ -30,6 +30,7 @@ class FounderConfig:
     distance: DistanceConfig
     behavior: BehaviorConfig
     aligner: AlignerConfig
+    universal: UniversalConfig
 
 
 def preset(name: str, image_size: int = 64, seed: int = 0) -> FounderConfig:
@@ -53,10 +54,11 @@ def preset(name: str, image_size: int = 64, seed: int = 0) -> FounderConfig:
         ground.distance,
         behavior.preset(name, seed=seed),
         aligner.preset(name),
+        behavior.universal_preset(name),
     )
 
 
-STAGES = ("wm", "mapping", "distance", "behavior", "aligner")
+STAGES = ("wm", "mapping", "distance", "behavior", "aligner", "universal")
 
 
 def with_stage_steps(config: FounderConfig, stage_steps: dict[str, int]) -> FounderConfig:
@@ -144,4 +146,58 @@ def pretrain_grounding(
             resume=stage_started(target),
             progress=progress,
             dataset=dataset,
+        )
+
+
+def record_pretraining(
+    layout: RunLayout,
+    data: OfflineDataset,
+    domain: str,
+    preset_name: str,
+    vlm_identity: str,
+    seed: int,
+) -> None:
+    """``RUN/founder.json``: what the shared pretraining is (written by the first agent;
+    later agents of any reward and seed must match its domain, preset, VLM and dataset).
+
+    Raises:
+        ValueError: another domain, preset or VLM than the run's.
+        DatasetError: another dataset than the run's (the message names both).
+    """
+    import json
+
+    from founder_gym.data.storage import DatasetError
+    from founder_gym.worldmodel.trainer import dataset_summary
+
+    summary = dataset_summary(data)
+    meta = {
+        "domain": domain,
+        "preset": preset_name,
+        "vlm": vlm_identity,
+        "dataset": summary["root"],
+        "dataset_summary": summary,
+        "pretraining_seed": seed,
+    }
+    path = layout.meta
+    if not path.exists():
+        path.write_text(json.dumps(meta, indent=2))
+        return
+    old = json.loads(path.read_text())
+    for key in ("domain", "preset", "vlm"):
+        if old.get(key) != meta[key]:
+            raise ValueError(
+                f"{path}: the run was made with {key}={old.get(key)!r}, this agent has "
+                f"{meta[key]!r}; use another run_dir"
+            )
+    recorded = old.get("dataset_summary") or {"root": old.get("dataset")}
+    same = {k: v for k, v in recorded.items() if k != "root"} == {
+        k: v for k, v in summary.items() if k != "root" and k in recorded
+    }
+    if recorded.get("root") != summary["root"] or not same:
+        root = layout.root
+        raise DatasetError(
+            f"{root} holds the pretraining of dataset {recorded.get('root')} "
+            f"({recorded}); {data.root} is another dataset ({summary}). Give this "
+            "dataset another run directory (run_dir=..., --run DIR), or remove "
+            f"{root} to pretrain on it there"
         )

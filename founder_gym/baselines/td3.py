@@ -22,6 +22,7 @@ import torch.nn.functional as F
 from stable_baselines3 import TD3
 from tqdm import trange
 
+from founder_gym.agents.prompt_goals import IgnoredPrompts, prompt_digest
 from founder_gym.baselines.dataset_buffer import DatasetReplayBuffer
 from founder_gym.baselines.drq import DrQEncoder
 from founder_gym.common.checkpoint_io import config_from_dict, load_weights
@@ -199,6 +200,7 @@ class OfflineTD3:
         self.progress = progress
         self.model: TD3BC | None = None
         self.meta: dict[str, Any] = {}
+        self._ignored = IgnoredPrompts()
 
     @property
     def vlm(self) -> Any:
@@ -287,6 +289,7 @@ class OfflineTD3:
         self.meta = {
             "domain": self.domain,
             "prompt": prompt if isinstance(prompt, str) else "<video>",
+            "prompt_id": prompt_digest(prompt),
             "vlm": self.vlm.identity,
             "image_size": data.image_size,
             "action_space": {
@@ -305,12 +308,17 @@ class OfflineTD3:
         episode_start: np.ndarray | None = None,
         deterministic: bool = True,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """SB3's ``predict``; ``state`` is the ``(N, 3K, S, S)`` frame stack."""
+        """SB3's ``predict``; ``state`` is the ``(N, 3K, S, S)`` frame stack. The policy acts
+        toward the prompt it was trained for and warns, once per prompt, when the
+        observation tells another."""
         if self.model is None:
             raise RuntimeError("no policy yet: call learn(...) or OfflineTD3.load(...)")
         image = observation["image"] if isinstance(observation, dict) else observation
         image = np.asarray(image)
         single = image.ndim == 3
+        if self.meta.get("prompt_id") is not None:
+            n = 1 if single else len(image)
+            self._ignored.check(observation, n, self.meta["prompt_id"], self.meta["prompt"])
         frames = (image[None] if single else image).transpose(0, 3, 1, 2)
         k = self.config.frames
         start = (

@@ -129,3 +129,56 @@ def preset(name: str, **overrides: Any) -> BehaviorConfig:
         ValueError: unknown preset or field.
     """
     return choose(PRESETS, name, "behaviour", **overrides)
+
+
+@dataclass(frozen=True)
+class UniversalConfig:
+    """Goals of the universal policy: one actor-critic for every prompt.
+
+    A start state's goal is drawn from the encoded dataset: a future state of its own
+    episode (hindsight, ``1..max_future`` steps ahead, clipped at the episode's end), a state
+    of another episode, or ``Q(e)`` of a random dataset clip's VLM embedding (so the policy
+    also sees goals from the mapping's own distribution, which is where prompts land). The
+    three fractions must sum to 1. The actor-critic's settings are the behaviour config's,
+    trained for ``steps`` (it must cover every goal, so it gets more steps than one prompt).
+
+    Attributes:
+        hindsight, other, mapped: the goal mix.
+        max_future: the farthest hindsight goal, in env steps.
+        steps: gradient steps of the universal policy.
+    """
+
+    hindsight: float = 0.4
+    other: float = 0.3
+    mapped: float = 0.3
+    max_future: int = 64
+    steps: int = 6000
+
+    def __post_init__(self) -> None:
+        fractions = (self.hindsight, self.other, self.mapped)
+        if any(f < 0 for f in fractions) or abs(sum(fractions) - 1.0) > 1e-6:
+            raise ValueError(
+                "UniversalConfig hindsight, other and mapped must be >= 0 and sum to 1, "
+                f"got {fractions}"
+            )
+        for name in ("max_future", "steps"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"UniversalConfig.{name} must be a positive int, got {value!r}")
+
+
+UNIVERSAL_PRESETS: dict[str, UniversalConfig] = {
+    "tiny": UniversalConfig(max_future=32, steps=900),
+    "small": UniversalConfig(steps=6000),
+    # Twice the paper's per-prompt budget of 50K updates: one policy for every goal.
+    "paper": UniversalConfig(steps=100_000),
+}
+
+
+def universal_preset(name: str, **overrides: Any) -> UniversalConfig:
+    """The universal-policy config of preset ``name`` with fields replaced.
+
+    Raises:
+        ValueError: unknown preset or field.
+    """
+    return choose(UNIVERSAL_PRESETS, name, "universal behaviour", **overrides)

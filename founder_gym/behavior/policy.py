@@ -5,11 +5,15 @@ image, with the previous action) and acts toward a goal that is re-selected ever
 ``goal_every`` steps (a fresh sample when goals are sampled, else the same mean goal).
 The recurrent state travels as numpy arrays, in and out, the way stable-baselines3's
 ``predict(observation, state, episode_start, deterministic)`` carries an LSTM's state.
+
+A universal policy is told each env's goal at every step (:class:`GoalRequest`: a key per
+env and the goal function of each key); an env whose key changes gets its new goal at once.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -19,7 +23,21 @@ from founder_gym.behavior.networks import Actor
 from founder_gym.worldmodel.model import WorldModel
 from founder_gym.worldmodel.rssm import State
 
-PolicyState = tuple[np.ndarray, ...]  # deter, stoch, previous action, step, goal
+PolicyState = tuple[np.ndarray, ...]  # deter, stoch, previous action, step, goal, goal key
+GoalFn = Callable[[int, torch.Generator], torch.Tensor]
+
+
+@dataclass(frozen=True)
+class GoalRequest:
+    """Per-env goals of a universal policy.
+
+    Attributes:
+        keys: int64 ``(N,)`` the goal (prompt) of each env, as a key.
+        goal_fns: ``key -> (n, generator) -> (n, F)`` goals of each key in ``keys``.
+    """
+
+    keys: np.ndarray
+    goal_fns: Mapping[int, GoalFn]
 
 
 class GoalPolicy:
@@ -28,7 +46,8 @@ class GoalPolicy:
     Args:
         wm: the world model.
         actor: the goal-conditioned actor.
-        goal_fn: ``(n, generator) -> (n, F)`` goals (mean or sampled).
+        goal_fn: ``(n, generator) -> (n, F)`` goals (mean or sampled); None for a universal
+            policy, whose goals come with each :meth:`act` call.
         goal_every: steps between goal re-selections.
         discrete: actions are indices (returned as ints) rather than vectors.
         seed: seed of the goal, latent and action samples: one ``torch.Generator`` draws
@@ -40,7 +59,7 @@ class GoalPolicy:
         self,
         wm: WorldModel,
         actor: Actor,
-        goal_fn: Callable[[int, torch.Generator], torch.Tensor],
+        goal_fn: GoalFn | None,
         goal_every: int,
         discrete: bool = False,
         seed: int = 0,
@@ -52,13 +71,39 @@ class GoalPolicy:
 
     def initial_state(self, n: int) -> PolicyState:
         c = self.wm.config
+        if self.goal_fn is None:
+            goal = np.zeros((n, self.actor_goal_size), np.float32)
+        else:
+            goal = self.goal_fn(n, self.generator).detach().numpy().astype(np.float32)
         return (
             np.zeros((n, c.deter), np.float32),
             np.zeros((n, c.stoch_size), np.float32),
             np.zeros((n, self.wm.action_dim), np.float32),
             np.zeros(n, np.int64),
-            self.goal_fn(n, self.generator).detach().numpy().astype(np.float32),
+            goal,
+            np.zeros(n, np.int64),
         )
+
+    @property
+    def actor_goal_size(self) -> int:
+        """``G``: the actor's input is ``concat(z_t (F), goal (G))``."""
+        return self.actor.net[0].in_features - self.wm.config.feat_size
+
+    def _new_goals(
+        self, goal: np.ndarray, regoal: np.ndarray, request: GoalRequest | None
+    ) -> np.ndarray:
+        """``goal`` with fresh goals where ``regoal`` is set (grouped by key)."""
+        if not regoal.any():
+            return goal
+        if request is None:
+            if self.goal_fn is None:
+                raise ValueError("a universal policy needs each env's goal (a GoalRequest)")
+            goal[regoal] = self.goal_fn(int(regoal.sum()), self.generator).numpy()
+            return goal
+        for key in np.unique(request.keys[regoal]):
+            rows = regoal & (request.keys == key)
+            goal[rows] = request.goal_fns[int(key)](int(rows.sum()), self.generator).numpy()
+        return goal
 
     @torch.no_grad()
     def act(
@@ -67,10 +112,13 @@ class GoalPolicy:
         state: PolicyState | None = None,
         episode_start: np.ndarray | None = None,
         deterministic: bool = False,
+        goals: GoalRequest | None = None,
     ) -> tuple[np.ndarray, PolicyState]:
         """Actions for uint8 ``(N, S, S, 3)`` images; returns ``(actions, next state)``.
 
-        ``deterministic``: the actor's mode and the posterior's mode (no sampling at all)."""
+        ``deterministic``: the actor's mode and the posterior's mode (no sampling at all).
+        ``goals``: each env's goal (a universal policy); an env whose key differs from the
+        state's gets a new goal now, whatever its step."""
         images = np.asarray(images)
         if images.ndim == 3:
             images = images[None]
@@ -78,13 +126,16 @@ class GoalPolicy:
         if state is None:
             state = self.initial_state(n)
             episode_start = np.ones(n, bool)
-        deter, stoch, prev_action, steps, goal = (np.array(x) for x in state)
+        if len(state) != 6:
+            raise ValueError(f"a policy state has 6 arrays, got {len(state)}")
+        deter, stoch, prev_action, steps, goal, keys = (np.array(x) for x in state)
         first = np.ones(n, bool) if episode_start is None else np.asarray(episode_start, bool)
         steps = np.where(first, 0, steps)
         regoal = (steps % self.goal_every == 0) | first
-        if regoal.any():
-            fresh = self.goal_fn(int(regoal.sum()), self.generator).numpy()
-            goal[regoal] = fresh
+        if goals is not None:
+            regoal |= goals.keys != keys
+            keys = np.asarray(goals.keys, np.int64).copy()
+        goal = self._new_goals(goal, regoal, goals)
         prev = State(
             torch.from_numpy(deter),
             torch.from_numpy(stoch),
@@ -113,5 +164,12 @@ class GoalPolicy:
         else:
             out = action.numpy().astype(np.float32)
             onehot = out
-        next_state = (post.deter.numpy(), post.stoch.detach().numpy(), onehot, steps + 1, goal)
+        next_state = (
+            post.deter.numpy(),
+            post.stoch.detach().numpy(),
+            onehot,
+            steps + 1,
+            goal,
+            keys,
+        )
         return out, next_state

@@ -51,6 +51,8 @@ from founder_gym.worldmodel.model import WorldModel
 
 GOAL_FILE = "goal.safetensors"
 GoalFn = Callable[[int, torch.Generator], torch.Tensor]
+# goals for given start rows: ``(rows (B,), generator) -> (B, G)`` (universal training)
+RowGoalFn = Callable[[torch.Tensor, torch.Generator], torch.Tensor]
 
 
 class _Optimizers:
@@ -79,13 +81,15 @@ def train_behavior(
     out: str | Path,
     wm: WorldModel,
     states: EncodedStates,
-    goal_fn: GoalFn,
+    goal_fn: GoalFn | None,
     reward_fn: RewardFn,
     config: BehaviorConfig,
     meta: dict[str, Any],
     goal_tensors: dict[str, torch.Tensor],
     resume: bool = False,
     progress: bool = True,
+    row_goals: RowGoalFn | None = None,
+    init: dict[str, torch.Tensor] | None = None,
 ) -> tuple[ImaginationLearner, dict[str, float]]:
     """Train (or continue) the policy in ``out``.
 
@@ -93,16 +97,23 @@ def train_behavior(
         out: behaviour directory.
         wm: the world model (frozen here).
         states: encoded dataset rows (start states).
-        goal_fn: ``(batch, generator) -> (batch, F)`` goals.
+        goal_fn: ``(batch, generator) -> (batch, F)`` goals (one prompt's).
         reward_fn: ``(feat (N, H, F), goal (N, F)) -> (N, H)``.
         config: behaviour settings.
         meta: what ``config.json`` records besides the config (prompt, reward, VLM).
         goal_tensors: saved as ``goal.safetensors``.
         resume: continue from ``out``'s checkpoint.
+        row_goals: in place of ``goal_fn``, a goal per start row (the universal policy's
+            dataset goals).
+        init: learner weights a fresh run starts from (e.g. the universal policy's, to
+            fine-tune it for one prompt); ignored on resume.
 
     Raises:
         FileExistsError: ``out`` holds a policy and ``resume`` is not set.
+        ValueError: neither or both of ``goal_fn`` and ``row_goals``.
     """
+    if (goal_fn is None) == (row_goals is None):
+        raise ValueError("train_behavior takes exactly one of goal_fn and row_goals")
     out = Path(out)
     freeze(wm)
     if resume:
@@ -111,10 +122,17 @@ def train_behavior(
         )
         config = resume_config(stored, config, f"behaviour {out.name}")
     torch.manual_seed(config.seed)
-    goal_size = int(goal_fn(1, torch.Generator().manual_seed(0)).shape[-1])
+    probe = torch.Generator().manual_seed(0)
+    one = (
+        goal_fn(1, probe)
+        if goal_fn is not None
+        else row_goals(torch.zeros(1, dtype=torch.long), probe)
+    )  # type: ignore[misc]
     learner = ImaginationLearner(
-        states.feat_size, wm.action_dim, meta.get("discrete", False), config, goal_size
+        states.feat_size, wm.action_dim, meta.get("discrete", False), config, int(one.shape[-1])
     )
+    if init is not None and not resume:
+        learner.load_state_dict(init)
     settings = LoopSettings(
         config.steps,
         config.log_every,
@@ -137,7 +155,8 @@ def train_behavior(
         gen = torch.Generator().manual_seed(int(rng.integers(2**31)))
         pick = torch.from_numpy(rng.integers(0, rows, config.batch_size))
         begin = start_states(states.deter[pick], states.probs[pick], gen)
-        return learner.train_step(wm, begin, goal_fn(config.batch_size, gen), reward_fn)
+        goal = row_goals(pick, gen) if row_goals is not None else goal_fn(config.batch_size, gen)  # type: ignore[misc]
+        return learner.train_step(wm, begin, goal, reward_fn)
 
     result = loop.run(step_fn)
     if result.steps_run:

@@ -1,5 +1,6 @@
 """CLI commands of the FOUNDER agent stage: ``learn`` (every FOUNDER stage, for a text or
-video prompt, with the temporal-distance reward or an ablation's)."""
+video prompt or, with ``--universal``, for every prompt, with the temporal-distance reward
+or an ablation's) and ``ground`` (a prompt's goal state as a picture)."""
 
 from __future__ import annotations
 
@@ -14,10 +15,25 @@ from founder_gym.methods import METHODS
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
     """Register ``learn`` on the ``founder-gym`` parser."""
-    p = sub.add_parser("learn", help="learn a FOUNDER (or baseline) policy for a prompt")
+    p = sub.add_parser(
+        "learn", help="learn a FOUNDER (or baseline) policy for a prompt, or for every prompt"
+    )
     p.add_argument("env", help="domain or env id, e.g. cheetah or founder/cheetah-run-v0")
     p.add_argument("--dataset", required=True)
-    add_prompt_arguments(p, task_help="use this task's prompt (the paper's), e.g. cheetah-run")
+    add_prompt_arguments(
+        p, task_help="use this task's prompt (the paper's), e.g. cheetah-run", required=False
+    )
+    p.add_argument(
+        "--universal",
+        action="store_true",
+        help="learn the universal policy (goals from the dataset; it acts on the prompt in "
+        "each observation) instead of one prompt's",
+    )
+    p.add_argument(
+        "--from-universal",
+        action="store_true",
+        help="start the prompt's policy from the run's universal policy (fine-tuning)",
+    )
     p.add_argument("--preset", default="small", help="tiny, small (default) or paper")
     p.add_argument("--reward", default="temporal_distance", choices=tuple(METHODS))
     p.add_argument("--run", help="stage directory (default runs/founder/{domain}-{preset})")
@@ -29,11 +45,19 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         default=[],
         metavar="STAGE=STEPS",
         help="gradient-step budgets replacing the preset's, e.g. wm=1000 mapping=3000 "
-        "(stages: wm, mapping, distance, behavior, aligner)",
+        "(stages: wm, mapping, distance, behavior, aligner, universal)",
     )
     p.add_argument("--out", required=True, help="where the agent is saved")
     add_vlm_arguments(p)
     p.set_defaults(func=_learn)
+
+    g = sub.add_parser("ground", help="show a prompt's goal state as a picture (PNG)")
+    g.add_argument("run", help="a pretrained FOUNDER run directory")
+    add_prompt_arguments(g, task_help="use this task's prompt (the paper's)")
+    g.add_argument("--out", required=True, help="the PNG (a .json record is written beside)")
+    g.add_argument("--nearest", type=int, default=6, help="dataset frames nearest by D")
+    add_vlm_arguments(g)
+    g.set_defaults(func=_ground)
 
 
 def _stage_steps(items: list[str]) -> dict[str, int]:
@@ -53,6 +77,14 @@ def _learn(args: argparse.Namespace, console: Console) -> int:
     from founder_gym.agents.stages import with_stage_steps
 
     prompt = prompt_of(args)
+    if (prompt is None) != bool(args.universal):
+        raise ValueError(
+            "give a prompt (--prompt, --prompt-video or --task) or --universal, not both"
+            if args.universal
+            else "give a prompt (--prompt, --prompt-video or --task) or --universal"
+        )
+    if args.from_universal and args.universal:
+        raise ValueError("--from-universal fine-tunes a prompt's policy: give a prompt")
     stage_steps = _stage_steps(args.stage_steps)
     with_stage_steps(stage_preset(args.preset), stage_steps)  # refuse bad names early
     agent = Founder(
@@ -64,6 +96,20 @@ def _learn(args: argparse.Namespace, console: Console) -> int:
         seed=args.seed,
         stage_steps=stage_steps,
     )
-    agent.learn(args.dataset, prompt, total_steps=args.steps)
-    console.print(f"saved the agent to {agent.save(args.out)}")
+    if prompt is None:
+        agent.learn(args.dataset, total_steps=args.steps)
+    else:
+        agent.pretrain(args.dataset)
+        agent.learn_prompt(prompt, args.steps, from_universal=args.from_universal)
+    console.print(f"saved the {agent.kind} agent to {agent.save(args.out)}")
+    return 0
+
+
+def _ground(args: argparse.Namespace, console: Console) -> int:
+    from founder_gym.eval.ground import ground_picture
+
+    if args.nearest < 1:
+        raise ValueError(f"--nearest must be >= 1, got {args.nearest}")
+    record = ground_picture(args.run, prompt_of(args), args.out, vlm_from_args(args), args.nearest)
+    console.print(f"wrote {record['picture']} (z_g, {record['heads']} heads, nearest frames)")
     return 0

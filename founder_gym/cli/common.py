@@ -12,10 +12,13 @@ if TYPE_CHECKING:
 
 
 def add_prompt_arguments(
-    p: argparse.ArgumentParser, task_help: str = "use this task's prompt (the paper's)"
+    p: argparse.ArgumentParser,
+    task_help: str = "use this task's prompt (the paper's)",
+    required: bool = True,
 ) -> None:
-    """The required, mutually exclusive ``--prompt``, ``--prompt-video`` and ``--task``."""
-    prompt = p.add_mutually_exclusive_group(required=True)
+    """The mutually exclusive ``--prompt``, ``--prompt-video`` and ``--task`` (one of them
+    required unless ``required`` is False)."""
+    prompt = p.add_mutually_exclusive_group(required=required)
     prompt.add_argument("--prompt", help="text prompt")
     prompt.add_argument("--prompt-video", help="a .npy file holding a uint8 (8, H, W, 3) video")
     prompt.add_argument("--task", help=task_help)
@@ -35,12 +38,15 @@ def load_prompt_video(path: str) -> np.ndarray:
     return video
 
 
-def prompt_of(args: argparse.Namespace) -> str | np.ndarray:
-    """The prompt the arguments of :func:`add_prompt_arguments` give: text or a video."""
+def prompt_of(args: argparse.Namespace) -> str | np.ndarray | None:
+    """The prompt the arguments of :func:`add_prompt_arguments` give: text or a video (None
+    when none was given and none was required)."""
     if args.task is not None:
         from founder_gym.tasks import get_task
 
         return get_task(args.task).prompt
     if args.prompt is not None:
         return args.prompt
+    if args.prompt_video is None:
+        return None
     return load_prompt_video(args.prompt_video)

@@ -74,6 +74,11 @@ def _add_report(sub: argparse._SubParsersAction) -> None:
     p.add_argument("run", help="FOUNDER run directory (holds founder.json)")
     p.add_argument("--agents", nargs="*", default=[], help="saved agents to list")
     p.add_argument("--out", help="Markdown file (default RUN/report.md)")
+    p.add_argument(
+        "--model",
+        help="the mini VLM's weights file that grounds the goal pictures (default: the VLM "
+        "each agent recorded)",
+    )
     p.set_defaults(func=_report)
 
 
@@ -238,7 +243,12 @@ def _prompt_set(args: argparse.Namespace, console: Console) -> int:
 def _report(args: argparse.Namespace, console: Console) -> int:
     from founder_gym.eval.report import write_report
 
-    console.print(f"wrote {write_report(args.run, args.agents, args.out)}")
+    vlm = None
+    if args.model:
+        from founder_gym.vlm import load_vlm
+
+        vlm = load_vlm("mini", weights=args.model)
+    console.print(f"wrote {write_report(args.run, args.agents, args.out, vlm)}")
     return 0
 
 

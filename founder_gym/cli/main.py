@@ -11,7 +11,9 @@ Subcommands:
     vlm          train or evaluate the mini VLM, or train a text-to-video aligner
     pretrain     pretrain the world model (wm), mapping or distance predictor
     encode       store a world model's posterior states of a dataset
-    learn        learn a FOUNDER (or baseline) policy for a text or video prompt
+    learn        learn a FOUNDER (or baseline) policy for a text or video prompt, or the
+                 universal policy for every prompt (--universal)
+    ground       a prompt's goal state as a picture (decoded z_g, heads, nearest frames)
     baseline     an offline TD3 (or TD3+BC) baseline, or the random policy as an agent
     evaluate     evaluate a saved agent with the task's ground-truth reward
     compare      a Table-1-style table over evaluated agents
@@ -24,7 +26,7 @@ Subcommands:
 ``tasks``, ``demo`` and ``tour`` live here; every stage's commands live in a module of
 ``founder_gym.cli`` with an ``add_commands`` function: ``data`` (collect, dataset), ``expert`` (expert), ``vlm``
 (embed, vlm), ``worldmodel`` (pretrain wm, encode), ``grounding`` (pretrain mapping, pretrain
-distance), ``agents`` (learn), ``baselines`` (baseline), ``eval`` (evaluate, compare,
+distance), ``agents`` (learn, ground), ``baselines`` (baseline), ``eval`` (evaluate, compare,
 reward-eval, prompt-set, report, prompt-video) and ``doctor`` (doctor).
 
 Errors of the user's input or files (a bad argument, a missing dataset or checkpoint, a

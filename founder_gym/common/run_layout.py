@@ -7,6 +7,7 @@ A FOUNDER run ``RUN`` (:class:`RunLayout`)::
     RUN/aligner-{vlm}.safetensors            text -> video embedding aligner of a VLM
     RUN/aligner-{vlm}.diagnostic.json        its held-out text-to-clip cosine gain
     RUN/behavior/{reward}-{prompt}-seed{k}/  one policy per reward, prompt and seed
+    RUN/universal/{reward}-seed{k}/          the universal policy (every prompt) of a reward
     RUN/reward_eval/{task}.json              reward consistency on held-out episodes
     RUN/report.md, RUN/report/               the run's report and its pictures
 
@@ -99,6 +100,13 @@ class RunLayout:
 
     def behavior(self, reward: str, prompt_key: str, seed: int) -> Path:
         return self.behaviors / f"{reward}-{prompt_key}-seed{seed}"
+
+    @property
+    def universals(self) -> Path:
+        return self.root / "universal"
+
+    def universal(self, reward: str, seed: int) -> Path:
+        return self.universals / f"{reward}-seed{seed}"
 
     def reward_eval(self, task: str) -> Path:
         return self.root / "reward_eval" / f"{task}.json"

@@ -9,7 +9,7 @@ agent is told.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -18,11 +18,73 @@ import numpy as np
 
 from founder_gym.tasks import episode_score, get_task, normalized_score
 
+Prompt = str | np.ndarray
+
+
+def _prompt_options(prompt: Prompt) -> dict[str, Any]:
+    return {"prompt": prompt} if isinstance(prompt, str) else {"prompt_video": prompt}
+
+
+class _ResetOptions(gym.Wrapper):
+    """Resets its env with fixed options (one env's own prompt in a vector env)."""
+
+    def __init__(self, env: gym.Env, options: dict[str, Any]) -> None:
+        super().__init__(env)
+        self.options = options
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> Any:
+        return self.env.reset(seed=seed, options=options or self.options)
+
+
+def _env_factory(env_id: str, kwargs: dict[str, Any], prompt: Prompt | None) -> Callable:
+    def make() -> gym.Env:
+        env = gym.make(env_id, **kwargs)
+        return env if prompt is None else _ResetOptions(env, _prompt_options(prompt))
+
+    return make
+
+
+def observation_adapter(policy: Any, space: gym.spaces.Dict) -> Callable[[Any], Any] | None:
+    """What maps the env's batched dict observation to ``policy``'s input, read from the
+    policy's ``observation_space`` (a stable-baselines3 model trained on
+    :class:`~founder_gym.envs.wrappers.SB3ObservationWrapper` envs): its keys for a
+    ``Dict``, the one key of the same shape and dtype for a ``Box``. None: the policy takes
+    the dict itself (it has no ``observation_space``, or that space is the env's).
+
+    Raises:
+        ValueError: a space no key of the env's observation fits (the message says to pass
+            ``observation_fn``).
+    """
+    from gymnasium import spaces
+
+    wanted = getattr(policy, "observation_space", None)
+    if wanted is None or wanted == space:
+        return None
+    if isinstance(wanted, spaces.Dict):
+        keys = list(wanted.spaces)
+        missing = [k for k in keys if k not in space.spaces]
+        if not missing:
+            return lambda obs: {k: obs[k] for k in keys}
+    elif isinstance(wanted, spaces.Box):
+        fits = [
+            k
+            for k, s in space.spaces.items()
+            if isinstance(s, spaces.Box) and s.shape == wanted.shape and s.dtype == wanted.dtype
+        ]
+        if len(fits) == 1:
+            key = fits[0]
+            return lambda obs: obs[key]
+    raise ValueError(
+        f"cannot feed {type(policy).__name__}, whose observation space is {wanted}, from "
+        f"the env's observation {space}: pass observation_fn (batched dict observation -> "
+        "what the policy takes)"
+    )
+
 
 def evaluate(
     policy: Any,
     env_id: str,
-    prompt: str | np.ndarray | None = None,
+    prompt: Prompt | Sequence[Prompt] | None = None,
     n_episodes: int = 10,
     seed: int = 0,
     video_dir: str | Path | None = None,
@@ -38,14 +100,16 @@ def evaluate(
         policy: anything with ``predict(obs, state, episode_start, deterministic)``.
         env_id: a founder-gym id (its ground-truth reward scores the episodes).
         prompt: what the agent is told (text or an ``(8, H, W, 3)`` video), default the
-            task's own prompt.
+            task's own prompt; or a list of ``n_episodes`` prompts, one per episode (each
+            env is reset with its own prompt in its reset options).
         n_episodes: episodes, run in parallel.
         seed: episode ``i`` resets with ``seed + i``.
         video_dir: write one GIF of all episodes side by side there.
         deterministic: passed to ``predict``.
         env_kwargs: passed to ``gym.make``.
-        observation_fn: maps the env's batched observation to what ``policy`` takes (e.g.
-            the wrapper an SB3 model was trained with).
+        observation_fn: maps the env's batched observation to what ``policy`` takes;
+            default: read from the policy's ``observation_space`` (an SB3 model trained on
+            ``SB3ObservationWrapper`` envs gets the keys it was trained on), else the dict.
         max_steps: stop after this many steps (default: the task's episode length).
         trace_fn: called with the policy's state after each ``predict``; returns ``(N,)``
             values recorded per step (e.g. the agent's pseudo-reward of its current latent
@@ -59,21 +123,27 @@ def evaluate(
         ``trace_fn`` is given).
 
     Raises:
-        ValueError: ``n_episodes < 1`` or an unknown env id.
+        ValueError: ``n_episodes < 1``, an unknown env id, a prompt list of another length,
+            or a policy whose observation space fits none of the env's keys.
     """
     if n_episodes < 1:
         raise ValueError(f"n_episodes must be >= 1, got {n_episodes}")
     spec = get_task(env_id)
     env_id = f"founder/{spec.name}-v0"
     kwargs = dict(env_kwargs or {})
-    envs = gym.vector.SyncVectorEnv([lambda: gym.make(env_id, **kwargs)] * n_episodes)
-    options = (
-        None
-        if prompt is None
-        else ({"prompt": prompt} if isinstance(prompt, str) else {"prompt_video": prompt})
-    )
-    obs, _ = envs.reset(seed=[seed + i for i in range(n_episodes)], options=options)
+    prompts: list[Prompt | None]
+    if prompt is None or isinstance(prompt, str | np.ndarray):
+        prompts = [prompt] * n_episodes
+    else:
+        prompts = list(prompt)
+        if len(prompts) != n_episodes:
+            raise ValueError(f"{len(prompts)} prompts for n_episodes={n_episodes}")
+    envs = gym.vector.SyncVectorEnv([_env_factory(env_id, kwargs, p) for p in prompts])
+    if observation_fn is None:
+        observation_fn = observation_adapter(policy, envs.single_observation_space)
+    obs, _ = envs.reset(seed=[seed + i for i in range(n_episodes)])
     returns = np.zeros(n_episodes)
+    final_state = np.array(obs["state"], np.float32)
     success: list[bool | None] = [None] * n_episodes
     done = np.zeros(n_episodes, bool)
     start = np.ones(n_episodes, bool)
@@ -91,6 +161,8 @@ def evaluate(
         if trace_fn is not None:
             trace.append(np.where(done, 0.0, trace_fn(state)).tolist())
         obs, reward, term, trunc, info = envs.step(action)
+        # (next-step autoreset: the step that ends an episode returns its last observation)
+        final_state[~done] = obs["state"][~done]
         returns += np.where(done, 0.0, reward)
         rewards.append(np.where(done, 0.0, reward).tolist())
         if "success" in info:
@@ -124,7 +196,14 @@ def evaluate(
         "video": str(video) if video else None,
         "rewards": rewards,
         "trace": trace if trace_fn is not None else None,
+        "final_state": final_state.tolist(),
+        "prompt": [_shown(p) for p in prompts],
     }
+
+
+def _shown(prompt: Prompt | None) -> str | None:
+    """A prompt as a result records it: its text, ``"<video>"``, or None (the task's)."""
+    return prompt if prompt is None or isinstance(prompt, str) else "<video>"
 
 
 def write_evaluation(agent_dir: str | Path, result: dict[str, Any], seed: int) -> Path:

@@ -49,7 +49,7 @@ def pseudo_reward_fn(agent: Any) -> Callable[[Any], np.ndarray]:
 
     @torch.no_grad()
     def trace(state: Any) -> np.ndarray:
-        deter, stoch, _, _, goal = state
+        deter, stoch, _, _, goal = state[:5]
         feat = torch.cat([torch.as_tensor(deter), torch.as_tensor(stoch)], -1)[:, None]
         return reward(feat, torch.as_tensor(goal))[:, 0].numpy()
 

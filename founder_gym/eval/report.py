@@ -4,7 +4,9 @@ The page opens with every stage's health (its held-out diagnostic against a refe
 needs no learning, :mod:`founder_gym.eval.doctor`), then links what each stage left on disk
 (configs, checkpoints, TensorBoard logs, open-loop videos, diagnostics, learning curves,
 rollout GIFs) and shows the figures a person wants first (world-model errors, grounding
-diagnostics, final behaviour metrics, evaluation scores). Pictures it draws are written to ``RUN/report/``.
+diagnostics, final behaviour metrics, evaluation scores), and, for each text prompt an
+agent was evaluated with, the prompt's goal as a picture (:mod:`founder_gym.eval.ground`).
+Pictures it draws are written to ``RUN/report/``.
 """
 
 from __future__ import annotations
@@ -110,8 +112,10 @@ def _grounding(wm: Path, base: Path) -> list[str]:
 
 
 def _behaviour(run: Path, base: Path, pictures: Path) -> list[str]:
-    lines = ["## Behaviour (one policy per reward, prompt and seed)", ""]
-    runs = sorted(p for p in RunLayout(run).behaviors.glob("*") if (p / METRICS_FILE).is_file())
+    lines = ["## Behaviour (one policy per reward, prompt and seed; universal ones too)", ""]
+    layout = RunLayout(run)
+    folders = [*layout.behaviors.glob("*"), *layout.universals.glob("*")]
+    runs = sorted(p for p in folders if (p / METRICS_FILE).is_file())
     if not runs:
         return [*lines, "No policy learned yet.", ""]
     rows = []
@@ -177,8 +181,57 @@ def _agents(agents: list[Path], base: Path) -> list[str]:
     return lines
 
 
+def _evaluated_prompts(agent: Path) -> list[str]:
+    """The text prompts a FOUNDER agent acted on in its evaluations: its own (per-prompt)
+    or each episode's (universal; an episode told nothing had its task's prompt)."""
+    from founder_gym.tasks import get_task
+
+    meta = _read_json(agent / "agent.json") or {}
+    if not meta.get("universal"):
+        prompt = meta.get("prompt")
+        return [prompt] if isinstance(prompt, str) and prompt != "<video>" else []
+    prompts: list[str] = []
+    for path in sorted((agent / "eval").glob("*.json")):
+        result = json.loads(path.read_text())
+        for told in result.get("prompt") or [None]:
+            text = get_task(result["env_id"]).prompt if told is None else told
+            if text != "<video>" and text not in prompts:
+                prompts.append(text)
+    return prompts
+
+
+def _goals(run: Path, agents: list[Path], base: Path, pictures: Path, vlm: Any) -> list[str]:
+    """Each evaluated text prompt's goal picture, drawn with ``vlm`` (default: the VLM its
+    agent recorded)."""
+    from founder_gym.agents.prompt_goals import prompt_key
+    from founder_gym.eval.ground import ground_picture
+
+    lines = ["## Goals of the evaluated prompts", ""]
+    lines += [
+        "Per prompt: the goal state z_g decoded, each ensemble head's goal decoded, and the "
+        "dataset frames nearest to z_g by the temporal distance D.",
+        "",
+    ]
+    drawn = 0
+    for agent in agents:
+        recorded = ((_read_json(agent / "agent.json") or {}).get("vlm") or {}).get("name")
+        for prompt in _evaluated_prompts(agent):
+            out = pictures / f"goal-{prompt_key(prompt)}.png"
+            try:
+                ground_picture(run, prompt, out, vlm=vlm if vlm is not None else recorded)
+            except (FileNotFoundError, ValueError) as error:
+                lines += [f"{prompt!r}: no picture ({error})", ""]
+                continue
+            lines += [f"{prompt!r}:", "", f"![goal]({_link(out, base)})", ""]
+            drawn += 1
+    return lines if drawn or len(lines) > 4 else []
+
+
 def write_report(
-    run: str | Path, agents: list[str | Path] | None = None, out: str | Path | None = None
+    run: str | Path,
+    agents: list[str | Path] | None = None,
+    out: str | Path | None = None,
+    vlm: Any = None,
 ) -> Path:
     """Write the Markdown report of FOUNDER run ``run`` (default ``RUN/report.md``).
 
@@ -186,6 +239,8 @@ def write_report(
         run: a FOUNDER run directory (holds ``founder.json`` and ``wm/``).
         agents: saved agent directories whose evaluations to list.
         out: the Markdown file.
+        vlm: the VLM that grounds the goal pictures (name or object; default the one each
+            agent recorded).
 
     Raises:
         FileNotFoundError: ``run`` is not a FOUNDER run directory.
@@ -205,6 +260,7 @@ def write_report(
     lines += _grounding(layout.wm.root, base)
     lines += _behaviour(run, base, pictures)
     lines += _agents([Path(a) for a in agents or []], base)
+    lines += _goals(run, [Path(a) for a in agents or []], base, pictures, vlm)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text("\n".join(lines))
     return out

@@ -107,6 +107,18 @@ class RewardMethod:
         """The reward and goal of the prompt in ``ctx``."""
         raise NotImplementedError
 
+    def universal_reward(self, wm: WorldModelRun) -> Objective:
+        """The reward of the universal policy, whose goals are world-model states drawn from
+        the dataset (its ``goal`` is unused).
+
+        Raises:
+            ValueError: the method's goal is not a world-model state (WM-CLIP, GenRL).
+        """
+        raise ValueError(
+            f"reward {self.name!r} has no universal policy: its goal is not a world-model "
+            "state; use temporal_distance (FOUNDER) or cosine"
+        )
+
     def goal_fn(
         self,
         goal: torch.Tensor,

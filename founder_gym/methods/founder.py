@@ -12,6 +12,7 @@ import torch
 from founder_gym.behavior.config import BehaviorConfig
 from founder_gym.behavior.learner import cosine_reward, freeze, temporal_distance_reward
 from founder_gym.behavior.train import fixed_goal
+from founder_gym.common.run_layout import WorldModelRun
 from founder_gym.grounding.mapping import MappingFunction
 from founder_gym.grounding.train import load_distance
 from founder_gym.methods.base import (
@@ -52,6 +53,15 @@ class TemporalDistanceMethod(_GoalStateMethod):
         goal, goal_fn = self._goal(ctx)
         return Objective(temporal_distance_reward(distance), goal, goal_fn, {"distance": distance})
 
+    def universal_reward(self, wm: WorldModelRun) -> Objective:
+        distance = freeze(load_distance(wm.root))
+        return Objective(
+            temporal_distance_reward(distance),
+            torch.zeros(0),
+            fixed_goal(torch.zeros(0)),
+            {"distance": distance},
+        )
+
 
 class CosineMethod(_GoalStateMethod):
     """FOUNDER w/o TempD: reward ``cos(z_t, z_g)``."""
@@ -62,3 +72,6 @@ class CosineMethod(_GoalStateMethod):
     def objective(self, ctx: GoalContext) -> Objective:
         goal, goal_fn = self._goal(ctx)
         return Objective(cosine_reward, goal, goal_fn)
+
+    def universal_reward(self, wm: WorldModelRun) -> Objective:
+        return Objective(cosine_reward, torch.zeros(0), fixed_goal(torch.zeros(0)))
