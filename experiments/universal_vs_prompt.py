@@ -14,7 +14,9 @@ For each seed, on one shared pretraining (``--run``):
 2. the universal policy, trained for ``--steps`` times the number of tasks (the same total
    behaviour budget), evaluated zero-shot on each task's prompt;
 3. each task's policy fine-tuned from the universal one, evaluated like (1): the first step
-   at which it reaches the from-scratch policy's final score is what fine-tuning needs.
+   at which it comes within ``--tolerance`` of the from-scratch policy's final score is what
+   fine-tuning needs (0: the universal policy's zero-shot score is already there), and
+   ``--steps`` minus it is what starting from the universal policy saves.
 
 Writes ``OUT.json`` (every evaluation) and ``OUT.md`` (the tables), and prints the tables.
 Every stage resumes: rerun the same command after an interruption.
@@ -71,7 +73,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         for task in args.tasks:
             record["universal"][task] = _score(agent, task, args.episodes, 100)
         for task in args.tasks:
-            record["finetuned"][task] = _curve(agent, task, args, from_universal=True)
+            zero = {"steps": 0, "normalized": record["universal"][task]}
+            record["finetuned"][task] = [zero, *_curve(agent, task, args, from_universal=True)]
         record["wall_seconds"] = time.time() - began
         out["seeds"][str(seed)] = record
     return out
@@ -83,7 +86,8 @@ def tables(result: dict[str, Any]) -> str:
     lines = [
         f"Per-prompt budget {args['steps']} behaviour steps per task; universal "
         f"{args['steps'] * len(args['tasks'])} (the same total). Normalized score, "
-        f"{args['episodes']} episodes.",
+        f"{args['episodes']} episodes. Fine-tuning reaches scratch's final score when within "
+        f"{args['tolerance']} of it.",
         "",
         "| task | seed | per-prompt (scratch) | universal zero-shot | gap | fine-tuned "
         "steps to reach scratch's final | fine-tuned final |",
@@ -94,10 +98,10 @@ def tables(result: dict[str, Any]) -> str:
             scratch = record["scratch"][task][-1]["normalized"]
             universal = record["universal"][task]
             tuned = record["finetuned"][task]
-            reach = _first_reaching(tuned, scratch)
+            reach = _first_reaching(tuned, scratch - args["tolerance"])
             lines.append(
                 f"| {task} | {seed} | {scratch:.2f} | {universal:.2f} | "
-                f"{universal - scratch:+.2f} | {reach if reach else '> ' + str(args['steps'])} | "
+                f"{universal - scratch:+.2f} | {'> ' + str(args['steps']) if reach is None else reach} | "
                 f"{tuned[-1]['normalized']:.2f} |"
             )
     means = {
@@ -124,6 +128,7 @@ def main() -> None:
     parser.add_argument("--eval-every", type=int, default=500)
     parser.add_argument("--episodes", type=int, default=10)
     parser.add_argument("--curve-episodes", type=int, default=3)
+    parser.add_argument("--tolerance", type=float, default=0.05, help="of reaching a score")
     parser.add_argument("--out", required=True, help="OUT.json and OUT.md are written")
     args = parser.parse_args()
     if args.steps % args.eval_every:

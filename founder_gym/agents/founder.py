@@ -291,8 +291,9 @@ class Founder:
         )
         key = prompt_key(prompt) + ("-from-universal" if from_universal else "")
         out = self.layout.behavior(self.reward, key, self.seed)
+        resume = (out / "checkpoint").exists()
         init = None
-        if from_universal:
+        if from_universal and not resume:
             from founder_gym.agents.universal import universal_init
 
             init = universal_init(self.layout, self.reward, self.seed)
@@ -301,6 +302,7 @@ class Founder:
             "reward": self.reward,
             "vlm": self.vlm.identity,
             "discrete": dataset.discrete,
+            "from_universal": from_universal,
         }
         learner, _ = train_behavior(
             out,
@@ -311,11 +313,10 @@ class Founder:
             config,
             meta,
             {"goal": objective.goal, "embedding": embed},
-            resume=(out / "checkpoint").exists(),
+            resume=resume,
             progress=self.progress,
             init=init,
         )
-        meta["from_universal"] = from_universal
         self.prompt, self.universal = meta["prompt"], False
         self._prompt_id = prompt_digest(prompt)
         parts = FounderParts(
