@@ -387,3 +387,23 @@ def test_a_universal_policy_takes_a_new_goal_when_an_envs_prompt_changes():
     assert (state[4][:, 0] == keys).all() and (state[5] == keys).all()
     with pytest.raises(ValueError, match="GoalRequest"):
         policy.act(frames)
+
+
+def test_a_universal_policy_reselects_sampled_goals_every_goal_every_steps():
+    from founder_gym.behavior.policy import GoalRequest
+
+    wm, actor, _ = _untrained_policy_parts(False)
+    feat = wm.config.feat_size
+
+    def sample(n, generator):
+        return torch.randn(n, feat, generator=generator)
+
+    request = GoalRequest(np.array([4, 4]), {4: sample})
+    policy = GoalPolicy(wm, actor, None, goal_every=8, seed=0)
+    frames = np.zeros((2, SIZE, SIZE, 3), np.uint8)
+    state, goals = None, []
+    for t in range(17):
+        _, state = policy.act(frames, state, np.array([t == 0] * 2), goals=request)
+        goals.append(state[4].copy())
+    changed = [t for t in range(1, 17) if not np.array_equal(goals[t], goals[t - 1])]
+    assert changed == [8, 16]

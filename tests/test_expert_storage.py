@@ -250,3 +250,19 @@ def test_prompt_video_is_the_same_from_either_format(tmp_path):
     model.save(tmp_path / "old" / "experts" / "reach-top-left-expert.zip")
     videos = [render_prompt_video(tmp_path / d, "reach-top-left", warmup=3) for d in ("new", "old")]
     assert np.array_equal(*videos)
+
+
+def test_an_early_stopped_runs_stages_are_three_distinct_snapshots(tmp_path):
+    from founder_gym.experts.store import stage_snapshots
+
+    snaps = tmp_path / "snapshots"
+    snaps.mkdir()
+    for steps in (25_000, 50_000, 75_000):
+        (snaps / f"walker-stand-step{steps:09d}.json").write_text(json.dumps({"env_steps": steps}))
+    (snaps / "walker-stand-100.json").write_text(json.dumps({"env_steps": 75_000}))
+    chosen = {k: v.name for k, v in stage_snapshots(tmp_path, "walker-stand").items()}
+    assert chosen == {
+        "early": "walker-stand-step000025000.safetensors",
+        "middle": "walker-stand-step000050000.safetensors",  # the tie at 37.5k goes later
+        "final": "walker-stand-100.safetensors",
+    }

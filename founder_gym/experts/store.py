@@ -162,7 +162,8 @@ def snapshot_path(run: str | Path, task: str, fraction: float) -> Path:
 def stage_snapshots(run: str | Path, task: str) -> dict[str, Path]:
     """The snapshot of a run that each stage is taken from: the one at the stage's fraction
     of the run (of the steps it actually ran, when it stopped early and kept a snapshot at
-    every checkpoint: the nearest of those)."""
+    every checkpoint: the nearest of those, each stage's later than the one before where
+    the run has one, ties to the later)."""
     final = snapshot_path(run, task, 1.0)
     every = sorted((Path(run) / "snapshots").glob(f"{task}-step*.json"))
     if not every or not final.with_suffix(".json").exists():
@@ -170,10 +171,14 @@ def stage_snapshots(run: str | Path, task: str) -> dict[str, Path]:
     steps = {p: json.loads(p.read_text())["env_steps"] for p in every}
     last = json.loads(final.with_suffix(".json").read_text())["env_steps"]
     chosen = {"final": final}
+    after = -1  # each stage comes later in the run than the one before, where it can
     for stage, fraction in STAGE_FRACTIONS.items():
         if stage != "final":
-            nearest = min(steps, key=lambda p: abs(steps[p] - fraction * last))
+            later = [p for p in steps if steps[p] > after] or list(steps)
+            # ties go to the later snapshot
+            nearest = min(later, key=lambda p: (abs(steps[p] - fraction * last), -steps[p]))
             chosen[stage] = nearest.with_suffix(".safetensors")
+            after = steps[nearest]
     return {s: chosen[s] for s in STAGES}
 
 

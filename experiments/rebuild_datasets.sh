@@ -1,0 +1,47 @@
+#!/bin/bash
+# Issue 15's last step, once every DMC expert is shipped: rebuild the seven cpu-small-*
+# datasets from the shipped experts, summarise them, retrain the mini VLM on them, tune its
+# text projection on reach captions, and score it (zero-shot with the paper's prompts on
+# held-out episodes). Every step resumes or is skipped when done: rerun the script after an
+# interruption. The new VLM is written to $OUT_VLM (default runs/vlm/mini.safetensors);
+# copy it to founder_gym/vlm/weights/mini.safetensors once its scores are checked.
+#
+#   bash experiments/rebuild_datasets.sh
+#   DOMAINS="cheetah walker" bash experiments/rebuild_datasets.sh     # some datasets only
+set -euo pipefail
+cd "$(dirname "$0")/.."
+FG=${FG:-.venv/bin/founder-gym}
+PY=${PY:-.venv/bin/python}
+DATA=${DATA:-runs/datasets}
+DOMAINS=${DOMAINS:-"reach crafter kitchen cheetah walker stickman quadruped"}
+RESULTS=${RESULTS:-results/issue15}
+BASE=${BASE:-runs/vlm/mini-base.safetensors}
+OUT_VLM=${OUT_VLM:-runs/vlm/mini.safetensors}
+export MUJOCO_GL=${MUJOCO_GL:-egl}
+# One thread per process: with two workers on two cores, more threads only contend.
+export OMP_NUM_THREADS=1
+
+missing=$($PY -c '
+from founder_gym.experts.config import TASK_STOP
+from founder_gym.experts.store import shipped_dir
+print(" ".join(t for t in TASK_STOP if not (shipped_dir() / f"{t}-final.safetensors").is_file()))')
+if [ -n "$missing" ]; then
+  echo "experts not shipped yet: $missing (train and export them first)" >&2
+  exit 1
+fi
+for domain in $DOMAINS; do
+  $FG collect "$domain" --recipe "cpu-small-$domain" --out "$DATA/cpu-small-$domain-v0" --workers 2
+done
+$PY experiments/dataset_summary.py "$DATA"/cpu-small-*-v0 --out "$RESULTS/datasets"
+all=()
+for domain in cheetah walker stickman quadruped kitchen crafter reach; do
+  all+=("$DATA/cpu-small-$domain-v0")
+done
+resume=()
+[ -d "$BASE.train" ] && resume=(--resume)
+[ -f "$BASE" ] || $FG vlm train "${all[@]}" --out "$BASE" "${resume[@]}"
+[ -d "$DATA/reach-captions-v0" ] || $FG collect reach --policy random --steps 20000 \
+  --out "$DATA/reach-captions-v0" --seed 7
+[ -f "$OUT_VLM" ] || $FG vlm tune-text "$DATA/reach-captions-v0" --base "$BASE" \
+  --out "$OUT_VLM" --steps 1500
+$FG vlm eval "${all[@]}" --model "$OUT_VLM" | tee "$RESULTS/vlm_eval.txt"
