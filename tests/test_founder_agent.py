@@ -408,44 +408,32 @@ def test_a_per_prompt_agent_warns_once_that_it_ignores_another_prompt(trained):
     assert agent.kind == "per-prompt"
 
 
+def _on_run(agent, **changes):
+    """Another agent on the fixture's pretraining (its VLM, run and config unless changed)."""
+    kwargs = {"vlm": agent.vlm, "preset": "tiny", "run_dir": agent.run, "progress": False}
+    return Founder("reach", **{**kwargs, "config": agent._config, **changes})
+
+
 def test_universal_agent_fine_tuning_sampled_goals_and_the_goal_picture(trained, tmp_path):
     from founder_gym.agents.universal import universal_init
     from founder_gym.cli.main import main
 
     agent, data, root = trained
-    universal = Founder(
-        "reach",
-        vlm=agent.vlm,
-        preset="tiny",
-        run_dir=agent.run,
-        progress=False,
-        config=agent._config,
-    )
+    universal = _on_run(agent)
     universal.learn(data, total_steps=60)
     init = universal_init(universal.layout, "temporal_distance", 0)
     # a prompt's policy starts from the universal actor and critic
-    tuned = Founder(
-        "reach",
-        vlm=agent.vlm,
-        preset="tiny",
-        run_dir=agent.run,
-        progress=False,
-        config=agent._config,
-        stage_steps={"behavior": 1},
-    )
+    tuned = _on_run(agent, stage_steps={"behavior": 1})
     tuned.learn_prompt("go to the upper left", from_universal=True)
     first = tuned.parts.learner.state_dict()
-    moved = [k for k in init if "actor.net" in k and not torch.equal(init[k], first[k])]
-    assert moved and len(moved) <= len([k for k in init if "actor.net" in k])
+    # one Adam step from the universal weights moves each by at most about the learning rate
+    moved = max(float((init[k] - first[k]).abs().max()) for k in init if k.startswith("actor."))
+    assert 0 < moved <= 1.01 * agent._config.behavior.actor_lr
     assert tuned.parts.behavior_dir.name.endswith("-from-universal-seed0")
     # a seeded stochastic rollout with sampled goals repeats exactly
     env_id = get_task(TASK).env_id
-    sampled = Founder(
-        "reach",
-        vlm=agent.vlm,
-        preset="tiny",
-        run_dir=agent.run,
-        progress=False,
+    sampled = _on_run(
+        agent,
         config=replace(agent._config, behavior=replace(agent._config.behavior, goal_sample=True)),
         seed=1,  # its own folder: universal/temporal_distance-seed1
     )
