@@ -266,3 +266,19 @@ def test_an_early_stopped_runs_stages_are_three_distinct_snapshots(tmp_path):
         "middle": "walker-stand-step000050000.safetensors",  # the tie at 37.5k goes later
         "final": "walker-stand-100.safetensors",
     }
+
+
+def test_an_unfinished_run_exports_its_latest_snapshot_only_when_asked(tmp_path):
+    from founder_gym.experts.store import stage_snapshots
+
+    snaps = tmp_path / "snapshots"
+    snaps.mkdir()
+    for steps in (25_000, 50_000, 75_000, 100_000):
+        (snaps / f"walker-run-step{steps:09d}.json").write_text(json.dumps({"env_steps": steps}))
+    assert stage_snapshots(tmp_path, "walker-run")["final"].name == "walker-run-100.safetensors"
+    chosen = {k: v.name for k, v in stage_snapshots(tmp_path, "walker-run", partial=True).items()}
+    assert chosen == {
+        "early": "walker-run-step000025000.safetensors",
+        "middle": "walker-run-step000050000.safetensors",
+        "final": "walker-run-step000100000.safetensors",
+    }

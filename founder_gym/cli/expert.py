@@ -39,6 +39,11 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     q.add_argument("task")
     q.add_argument("--run", help=f"run directory (default: {DEFAULT_RUNS}/TASK)")
     q.add_argument("--out", help="folder (default: the package's shipped experts)")
+    q.add_argument(
+        "--partial",
+        action="store_true",
+        help="export an unfinished run: its latest checkpoint snapshot is the final stage",
+    )
     q.set_defaults(func=_export)
 
     q = esub.add_parser("list", help="the shipped experts and what they score")
@@ -81,7 +86,7 @@ def _export(args: argparse.Namespace, console: Console) -> int:
     from founder_gym.experts.store import export_stages, shipped_dir
 
     run = Path(args.run) if args.run else DEFAULT_RUNS / args.task
-    for path in export_stages(run, args.task, args.out or shipped_dir()):
+    for path in export_stages(run, args.task, args.out or shipped_dir(), partial=args.partial):
         console.print(f"wrote {path}")
     return 0
 

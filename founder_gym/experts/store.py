@@ -159,13 +159,20 @@ def snapshot_path(run: str | Path, task: str, fraction: float) -> Path:
     return Path(run) / "snapshots" / f"{task}-{round(100 * fraction):03d}.safetensors"
 
 
-def stage_snapshots(run: str | Path, task: str) -> dict[str, Path]:
+def stage_snapshots(run: str | Path, task: str, partial: bool = False) -> dict[str, Path]:
     """The snapshot of a run that each stage is taken from: the one at the stage's fraction
     of the run (of the steps it actually ran, when it stopped early and kept a snapshot at
     every checkpoint: the nearest of those, each stage's later than the one before where
-    the run has one, ties to the later)."""
+    the run has one, ties to the later).
+
+    Args:
+        partial: a run that has not finished gives its latest checkpoint snapshot as the
+            final stage (the run so far), where it keeps one at every checkpoint.
+    """
     final = snapshot_path(run, task, 1.0)
     every = sorted((Path(run) / "snapshots").glob(f"{task}-step*.json"))
+    if partial and every and not final.with_suffix(".json").exists():
+        final = every[-1].with_suffix(".safetensors")  # zero-padded steps sort in order
     if not every or not final.with_suffix(".json").exists():
         return {s: snapshot_path(run, task, f) for s, f in STAGE_FRACTIONS.items()}
     steps = {p: json.loads(p.read_text())["env_steps"] for p in every}
@@ -182,18 +189,24 @@ def stage_snapshots(run: str | Path, task: str) -> dict[str, Path]:
     return {s: chosen[s] for s in STAGES}
 
 
-def export_stages(run: str | Path, task: str, out: str | Path, half: bool = True) -> list[Path]:
+def export_stages(
+    run: str | Path, task: str, out: str | Path, half: bool = True, partial: bool = False
+) -> list[Path]:
     """Copy a training run's stage snapshots (:func:`stage_snapshots`) to
-    ``out/{task}-{stage}.safetensors`` (``float16`` by default, as shipped).
+    ``out/{task}-{stage}.safetensors`` (``float16`` by default, as shipped); with
+    ``partial``, an unfinished run's latest snapshot is the final stage and every record
+    says ``"partial": true``.
 
     Raises:
         CheckpointError: a snapshot is missing (the run has not got that far).
     """
     written = []
-    for stage, source in stage_snapshots(run, task).items():
+    for stage, source in stage_snapshots(run, task, partial).items():
         actor, record = load_actor(source)
         if record["task"] != task:
             raise CheckpointError(f"{run}: a run of {record['task']}, not {task}")
         record = {k: v for k, v in record.items() if k != "format"} | {"stage": stage}
+        if partial:
+            record["partial"] = not snapshot_path(run, task, 1.0).with_suffix(".json").exists()
         written.append(save_actor(actor, record, Path(out) / f"{task}-{stage}.safetensors", half))
     return written
