@@ -496,3 +496,6 @@ def test_universal_agent_fine_tuning_sampled_goals_and_the_goal_picture(trained,
     assert "'go to the upper left':\n\n![goal](" in text
     for target in re.findall(r"!\[goal\]\(([^)]+)\)", text):
         assert (page.parent / target).is_file(), target
+    # a mini VLM from another file is recorded with its file: the agent loads without it
+    plain = Founder.load(saved, progress=False)
+    assert plain.vlm.identity == agent.vlm_identity

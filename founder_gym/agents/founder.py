@@ -43,6 +43,7 @@ from founder_gym.agents.stages import (
     with_stage_steps,
 )
 from founder_gym.agents.stages import preset as stage_preset
+from founder_gym.agents.vlm_record import load_checked_vlm, vlm_record
 from founder_gym.behavior.policy import GoalPolicy, PolicyState
 from founder_gym.common.run_layout import RunLayout
 from founder_gym.data.dataset import OfflineDataset
@@ -131,9 +132,7 @@ class Founder:
     @property
     def vlm(self) -> Any:
         if self._vlm is None:
-            from founder_gym.vlm import load_vlm
-
-            self._vlm = load_vlm(self._vlm_spec, **self._vlm_kwargs)
+            self._vlm = load_checked_vlm(self._vlm_spec, self._vlm_kwargs, self._identity)
         return self._vlm
 
     def config(self, image_size: int = 64) -> FounderConfig:
@@ -438,7 +437,6 @@ class Founder:
         :mod:`founder_gym.agents.founder_files`)."""
         if self.parts is None:
             raise RuntimeError("nothing to save: no policy learned yet")
-        name = self._vlm_spec if isinstance(self._vlm_spec, str) else type(self.vlm).__name__
         meta = {
             "domain": self.domain,
             "preset": self.preset,
@@ -447,7 +445,7 @@ class Founder:
             "prompt": self.prompt,
             "universal": self.universal,
             "prompt_id": self._prompt_id,
-            "vlm": {"name": name, "identity": self.vlm_identity},
+            "vlm": vlm_record(self._vlm, self._vlm_spec, self._vlm_kwargs, self.vlm_identity),
             # where it was trained (reports link the stages' logs)
             "trained_in": {"run": str(self.run)},
         }
@@ -476,9 +474,11 @@ class Founder:
             raise ValueError(
                 f"{path}: agent of domain {meta['domain']!r}, not {resolve_domain(env)!r}"
             )
+        recorded = {k: v for k, v in meta["vlm"].items() if k not in ("name", "identity")}
         agent = cls(
             meta["domain"],
             vlm=vlm if vlm is not None else meta["vlm"]["name"],
+            vlm_kwargs=recorded if vlm is None else None,
             preset=meta["preset"],
             reward=meta["reward"],
             seed=meta["seed"],

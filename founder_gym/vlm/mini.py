@@ -211,6 +211,8 @@ class MiniVLM(VideoLanguageModel):
     ) -> None:
         super().__init__(device, batch_size)
         path = Path(weights) if weights is not None else SHIPPED_WEIGHTS
+        self.weights = path
+        self.shipped = path.resolve() == SHIPPED_WEIGHTS.resolve()
         self.model, self.metadata = load_mini_model(path)
         self.model.to(self.device)
         self.dim = self.model.config.dim
