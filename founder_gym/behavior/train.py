@@ -114,6 +114,12 @@ def train_behavior(
     """
     if (goal_fn is None) == (row_goals is None):
         raise ValueError("train_behavior takes exactly one of goal_fn and row_goals")
+    if row_goals is None:
+        prompt_goals = goal_fn
+
+        def row_goals(rows: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
+            return prompt_goals(len(rows), generator)  # type: ignore[misc]
+
     out = Path(out)
     freeze(wm)
     if resume:
@@ -123,11 +129,7 @@ def train_behavior(
         config = resume_config(stored, config, f"behaviour {out.name}")
     torch.manual_seed(config.seed)
     probe = torch.Generator().manual_seed(0)
-    one = (
-        goal_fn(1, probe)
-        if goal_fn is not None
-        else row_goals(torch.zeros(1, dtype=torch.long), probe)
-    )  # type: ignore[misc]
+    one = row_goals(torch.zeros(1, dtype=torch.long), probe)
     learner = ImaginationLearner(
         states.feat_size, wm.action_dim, meta.get("discrete", False), config, int(one.shape[-1])
     )
@@ -155,8 +157,7 @@ def train_behavior(
         gen = torch.Generator().manual_seed(int(rng.integers(2**31)))
         pick = torch.from_numpy(rng.integers(0, rows, config.batch_size))
         begin = start_states(states.deter[pick], states.probs[pick], gen)
-        goal = row_goals(pick, gen) if row_goals is not None else goal_fn(config.batch_size, gen)  # type: ignore[misc]
-        return learner.train_step(wm, begin, goal, reward_fn)
+        return learner.train_step(wm, begin, row_goals(pick, gen), reward_fn)
 
     result = loop.run(step_fn)
     if result.steps_run:
