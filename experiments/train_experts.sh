@@ -16,10 +16,13 @@ lane() {
     fi
     echo "=== $(date -u +%FT%TZ) start $task" >> "$logs/lanes.log"
     .venv/bin/founder-gym expert train "$task" >> "$logs/$task.log" 2>&1
-    echo "=== $(date -u +%FT%TZ) end $task rc=$?" >> "$logs/lanes.log"
+    rc=$?  # before the date below resets it
+    echo "=== $(date -u +%FT%TZ) end $task rc=$rc" >> "$logs/lanes.log"
   done
 }
-# Shortest budgets first in each lane, so the most experts finish in a bounded session.
-lane cheetah-stand walker-stand quadruped-stand stickman-stand quadruped-walk walker-walk &
-lane cheetah-run walker-run quadruped-run stickman-walk stickman-run &
+# Shortest budgets first in each lane, so the most experts finish in a bounded session
+# (a run that does not finish within the session is lost with it: runs/ does not survive);
+# the quadruped last: at 125-150k SAC steps it had not learnt to roll off its back.
+lane cheetah-stand walker-stand walker-walk stickman-stand stickman-run quadruped-stand quadruped-walk &
+lane cheetah-run walker-run stickman-walk quadruped-run &
 wait
