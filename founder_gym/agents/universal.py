@@ -55,6 +55,10 @@ def train_universal(
     from founder_gym.worldmodel.checkpoint import load_world_model
 
     objective = method.universal_reward(layout.wm)  # refuses WM-CLIP / GenRL first
+    if dataset is None:
+        from founder_gym.common.training_state import read_run_config
+
+        dataset = OfflineDataset(read_run_config(layout.wm.root)["dataset"]["root"])
     wm = load_world_model(layout.wm.root)
     states, embed, frames, _ = paired_states(layout.wm.root, vlm_identity, dataset)
     mapping = load_mapping(layout.wm.root, vlm_identity)
@@ -64,7 +68,7 @@ def train_universal(
     behavior = replace(config.behavior, steps=universal.steps, seed=seed)
     goals = DatasetGoals(states, universal, behavior.goal_sample, embed, mapping, frames)
     out = layout.universal(method.name, seed)
-    discrete = bool(read_discrete(layout, dataset))
+    discrete = dataset.discrete
     meta = {
         "prompt": UNIVERSAL_PROMPT,
         "reward": method.name,
@@ -97,15 +101,6 @@ def train_universal(
         objective.modules,
         out,
     )
-
-
-def read_discrete(layout: RunLayout, dataset: OfflineDataset | None) -> bool:
-    """Whether the run's dataset has discrete actions."""
-    if dataset is None:
-        from founder_gym.common.training_state import read_run_config
-
-        dataset = OfflineDataset(read_run_config(layout.wm.root)["dataset"]["root"])
-    return dataset.discrete
 
 
 def universal_init(layout: RunLayout, reward: str, seed: int) -> dict[str, torch.Tensor]:
