@@ -4,6 +4,8 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.founder-gym-installed
+# The tests also cover the optional Ray backend; `make demo` does not need it.
+TEST_STAMP := $(VENV)/.founder-gym-test-extras
 # The CPU wheel of torch lies on this machine's disk; install it before anything that needs
 # torch, or pip resolves a multi-GB CUDA build.
 TORCH := torch==2.13.0
@@ -18,6 +20,10 @@ $(STAMP): pyproject.toml scripts/system_deps.sh
 	$(PY) -m pip install -q -e ".[dev,vlm]"
 	touch $(STAMP)
 
+$(TEST_STAMP): $(STAMP)
+	$(PY) -m pip install -q -e ".[dev,vlm,distributed]"
+	touch $(TEST_STAMP)
+
 setup: $(STAMP)
 
 demo: $(STAMP)
@@ -27,7 +33,7 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 
-test: lint
+test: lint $(TEST_STAMP)
 	$(PY) -m pytest -n 2 --dist loadfile -q
 
 format: $(STAMP)

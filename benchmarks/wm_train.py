@@ -9,7 +9,15 @@ AVX-512 BF16 / AMX, such as this project's AMD EPYC with AVX2 only, bf16 is emul
 orders of magnitude slower, so by default bf16 is timed for the tiny preset only).
 
     python benchmarks/wm_train.py                      # tiny and small, fp32 and bf16
+    python benchmarks/wm_train.py --presets small s --steps 3 --recompute
     python benchmarks/wm_train.py --presets small paper --steps 3
+
+Sizes: the world-model presets (``tiny``, ``small``, ``paper``) and ``s``, DreamerV3's S
+size (CNN depth 32, 512 wide, batch 16x64). ``--recompute`` adds rows with the conv
+activations recomputed in the backward pass (``TrainConfig.recompute``). Peak RSS is
+``/usr/bin/time -v``'s maximum resident set size of the child process that trains (where
+``/usr/bin/time`` exists; else the child's own ``ru_maxrss``). The table's header says which
+CPU it ran on.
 """
 
 from __future__ import annotations
@@ -20,10 +28,17 @@ import resource
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import torch
 
 from founder_gym.worldmodel import WorldModel, preset
+
+# Sizes the benchmark knows besides the presets: name -> (preset, model overrides, batch).
+EXTRA_SIZES = {
+    "s": ("small", {"cnn_depth": 32, "deter": 512, "hidden": 512, "units": 512}, (16, 64))
+}
+TIME_BIN = "/usr/bin/time"
 
 
 def _timed(fn, repeat: int) -> float:
@@ -51,6 +66,27 @@ def peak_gflops() -> dict[str, float]:
     return out
 
 
+def cpu_line() -> str:
+    """``lscpu``'s model name and its bf16-relevant flags."""
+    try:
+        text = subprocess.run(["lscpu"], capture_output=True, text=True, check=True).stdout
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown CPU"
+    lines = text.splitlines()
+    model = next((ln.split(":", 1)[1].strip() for ln in lines if "Model name" in ln), "?")
+    flags = next((ln for ln in lines if ln.startswith("Flags")), "")
+    has = [f for f in ("amx_bf16", "avx512_bf16", "avx512f", "avx2") if f" {f}" in flags]
+    return f"{model} ({', '.join(has) or 'no avx2'})"
+
+
+def max_rss_mb(time_report: str, default: float) -> float:
+    """``/usr/bin/time -v``'s "Maximum resident set size (kbytes)" in MB."""
+    for line in time_report.splitlines():
+        if "Maximum resident set size" in line:
+            return int(line.rsplit(":", 1)[1]) / 1024
+    return default
+
+
 def _batch(cfg, train, action_dim: int) -> dict[str, torch.Tensor]:
     g = torch.Generator().manual_seed(0)
     b, t, s = train.batch_size, train.seq_len, cfg.image_size
@@ -64,14 +100,26 @@ def _batch(cfg, train, action_dim: int) -> dict[str, torch.Tensor]:
     }
 
 
-def measure(name: str, precision: str, steps: int, channels_last: bool) -> dict:
+def sized(name: str):
+    """The preset (model and train configs) of a preset name or an :data:`EXTRA_SIZES` name."""
+    from dataclasses import replace
+
+    if name not in EXTRA_SIZES:
+        return preset(name, image_size=64)
+    base, model_overrides, (batch, seq) = EXTRA_SIZES[name]
+    p = preset(base, image_size=64, batch_size=batch, seq_len=seq)
+    return replace(p, model=replace(p.model, **model_overrides))
+
+
+def measure(name: str, precision: str, steps: int, channels_last: bool, recompute: bool) -> dict:
     """Time one preset/precision in this process."""
     from torch.utils.flop_counter import FlopCounterMode
 
-    p = preset(name, image_size=64)
+    p = sized(name)
     torch.manual_seed(0)
     model = WorldModel(p.model, 6, precision)
     model.set_channels_last(channels_last)
+    model.recompute = recompute
     opt = torch.optim.Adam(model.parameters(), lr=p.train.lr, eps=p.train.eps)
     batch = _batch(p.model, p.train, 6)
 
@@ -116,7 +164,7 @@ def measure(name: str, precision: str, steps: int, channels_last: bool) -> dict:
     }
     return {
         "preset": name,
-        "precision": precision + ("+cl" if channels_last else ""),
+        "precision": precision + ("+cl" if channels_last else "") + ("+rc" if recompute else ""),
         "ms_per_step": seconds * 1e3,
         "samples_per_s": p.train.batch_size * p.train.seq_len / seconds,
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
@@ -137,14 +185,18 @@ def main() -> None:
         "--bf16-presets", nargs="+", default=["tiny"], help="presets timed in bf16 (default: tiny)"
     )
     parser.add_argument("--channels-last", action="store_true", help="also time channels-last")
+    parser.add_argument(
+        "--recompute", action="store_true", help="also time with recomputed conv activations"
+    )
     parser.add_argument("--steps", type=int, default=5)
     parser.add_argument("--child", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
-        name, precision, cl = args.child.split(":")
-        print(json.dumps(measure(name, precision, args.steps, cl == "1")))
+        name, precision, cl, rc = args.child.split(":")
+        print(json.dumps(measure(name, precision, args.steps, cl == "1", rc == "1")))
         return
     peak = peak_gflops()
+    print(f"CPU: {cpu_line()}")
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads")
     print("measured peak GFLOP/s: " + ", ".join(f"{k} {v:.0f}" for k, v in peak.items()))
     print()
@@ -152,36 +204,40 @@ def main() -> None:
     print(header)
     print("|---|---" + "|---:" * 11 + "|")
     layouts = ["0", "1"] if args.channels_last else ["0"]
-    for name in args.presets:
-        for precision in args.precisions:
-            if precision == "bf16" and name not in args.bf16_presets:
-                continue
-            for cl in layouts:
-                done = subprocess.run(
-                    [
-                        sys.executable,
-                        __file__,
-                        "--child",
-                        f"{name}:{precision}:{cl}",
-                        "--steps",
-                        str(args.steps),
-                    ],
-                    capture_output=True,
-                    text=True,
-                    check=True,
-                )
-                r = json.loads(done.stdout.strip().splitlines()[-1])
-                ref = max(peak[f"matmul_{precision}"], peak[f"conv_{precision}"])
-                parts = r["parts_ms"]
-                print(
-                    f"| {r['preset']} | {r['precision']} | {r['params_m']:.2f} | {r['ms_per_step']:.0f} | "
-                    f"{r['samples_per_s']:.0f} | {r['peak_rss_mb']:.0f} | {r['gflop_per_step']:.1f} | "
-                    f"{r['gflops']:.1f} | {100 * r['gflops'] / ref:.0f}% | "
-                    + " | ".join(
-                        f"{parts[k]:.0f} ms" for k in ("encoder", "rssm", "decoder", "optimizer")
-                    )
-                    + " |"
-                )
+    recomputes = ["0", "1"] if args.recompute else ["0"]
+    runs = [
+        (name, precision, cl, rc)
+        for name in args.presets
+        for precision in args.precisions
+        if precision != "bf16" or name in args.bf16_presets
+        for cl in layouts
+        for rc in recomputes
+    ]
+    for name, precision, cl, rc in runs:
+        command = [
+            sys.executable,
+            __file__,
+            "--child",
+            f"{name}:{precision}:{cl}:{rc}",
+            "--steps",
+            str(args.steps),
+        ]
+        timed = Path(TIME_BIN).exists()
+        if timed:
+            command = [TIME_BIN, "-v", *command]
+        done = subprocess.run(command, capture_output=True, text=True, check=True)
+        r = json.loads(done.stdout.strip().splitlines()[-1])
+        if timed:
+            r["peak_rss_mb"] = max_rss_mb(done.stderr, r["peak_rss_mb"])
+        ref = max(peak[f"matmul_{precision}"], peak[f"conv_{precision}"])
+        parts = r["parts_ms"]
+        print(
+            f"| {r['preset']} | {r['precision']} | {r['params_m']:.2f} | {r['ms_per_step']:.0f} | "
+            f"{r['samples_per_s']:.0f} | {r['peak_rss_mb']:.0f} | {r['gflop_per_step']:.1f} | "
+            f"{r['gflops']:.1f} | {100 * r['gflops'] / ref:.0f}% | "
+            + " | ".join(f"{parts[k]:.0f} ms" for k in ("encoder", "rssm", "decoder", "optimizer"))
+            + " |"
+        )
     print()
     print(
         "% of peak: achieved GFLOP/s over the best measured peak (matmul or conv) of that precision."

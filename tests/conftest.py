@@ -1,11 +1,16 @@
 """Shared fixtures: every test runs headless and offline."""
 
+import os
+
 import gymnasium as gym
 import pytest
 import torch
 
 import founder_gym  # noqa: F401  (registers the ids; sets MUJOCO_GL=egl when unset)
 
+# Numbers must not depend on the machine: precision "auto" resolves to fp32 in tests (the
+# probe itself is tested in test_precision.py with this override lifted).
+os.environ.setdefault("FOUNDER_GYM_PRECISION", "fp32")
 # pytest-xdist runs one test process per core: one torch thread each avoids oversubscription.
 torch.set_num_threads(1)
 

@@ -24,6 +24,7 @@ from safetensors.torch import save_file
 
 from founder_gym.behavior.config import BehaviorConfig
 from founder_gym.behavior.learner import ImaginationLearner
+from founder_gym.common import distributed
 from founder_gym.common.checkpoint_io import (
     config_from_dict,
     load_weights,
@@ -88,8 +89,18 @@ def write_agent(
 ) -> Path:
     """Write ``parts`` and ``meta`` (domain, preset, reward, ...) to ``path`` atomically
     (a temporary folder replaces the old one); ``aligner``, the run's aligner file, is copied
-    in so that the agent grounds new text prompts without its run."""
+    in so that the agent grounds new text prompts without its run. With data-parallel
+    ranks, rank 0 writes the one copy and every rank returns once it is complete."""
     path = Path(path)
+    if distributed.is_main():
+        _write_agent(path, parts, meta, aligner)
+    distributed.barrier()
+    return path
+
+
+def _write_agent(
+    path: Path, parts: FounderParts, meta: dict[str, Any], aligner: Path | None
+) -> None:
     tmp = path.with_name(path.name + ".tmp")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
@@ -114,7 +125,6 @@ def write_agent(
     if path.exists():
         shutil.rmtree(path)
     tmp.rename(path)
-    return path
 
 
 def read_agent_meta(path: str | Path) -> dict[str, Any]:

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 import torch
 
 from founder_gym.behavior.config import BehaviorConfig, UniversalConfig
+from founder_gym.common import distributed
 from founder_gym.common.errors import CheckpointError
 from founder_gym.common.run_layout import RunLayout
 from founder_gym.common.training_state import CONFIG_FILE, stage_done, stage_started
@@ -109,25 +110,15 @@ def pretrain_grounding(
     progress: bool,
 ) -> None:
     """The stages every method shares, each only if missing: encoding, clip embeddings,
-    aligner, mapping Q(z | e) and distance D (a reward method adds its own afterwards)."""
+    aligner, mapping Q(z | e) and distance D (a reward method adds its own afterwards).
+    With data-parallel ranks, rank 0 alone encodes, embeds and fits the aligner (files the
+    others then read); all ranks train the mapping and the distance together."""
     from founder_gym.grounding.train import train_distance, train_mapping
-    from founder_gym.vlm.aligner import aligner_split, diagnose_aligner, save_aligner, train_aligner
-    from founder_gym.vlm.embed import embed_dataset, load_embeddings
-    from founder_gym.worldmodel.encode import encode_dataset
 
     wm = layout.wm
-    encode_dataset(wm.root, dataset, progress=progress)
-    embed_dataset(dataset.root, vlm, progress=progress)
-    aligner = layout.aligner(vlm.identity)
-    if not aligner.exists():
-        embeddings = load_embeddings(dataset.root, vlm.identity)
-        train_eps, held_eps = aligner_split(len(embeddings))
-        model = train_aligner(
-            torch.cat([embeddings[i] for i in train_eps]), config.aligner, progress=progress
-        )
-        save_aligner(model, aligner, vlm.identity)
-        out = layout.aligner_diagnostic(vlm.identity)
-        diagnose_aligner(model, vlm, dataset, embeddings, held_eps, out, train_eps == held_eps)
+    if distributed.is_main():
+        _encode_embed_align(layout, dataset, vlm, config, progress)
+    distributed.barrier()
     target = wm.mapping(vlm.identity)
     if not stage_done(target, config.mapping.steps):
         train_mapping(
@@ -147,6 +138,32 @@ def pretrain_grounding(
             progress=progress,
             dataset=dataset,
         )
+
+
+def _encode_embed_align(
+    layout: RunLayout,
+    dataset: OfflineDataset,
+    vlm: VideoLanguageModel,
+    config: FounderConfig,
+    progress: bool,
+) -> None:
+    """The encoded states, the clip embeddings and the aligner, each only if missing."""
+    from founder_gym.vlm.aligner import aligner_split, diagnose_aligner, save_aligner, train_aligner
+    from founder_gym.vlm.embed import embed_dataset, load_embeddings
+    from founder_gym.worldmodel.encode import encode_dataset
+
+    encode_dataset(layout.wm.root, dataset, progress=progress)
+    embed_dataset(dataset.root, vlm, progress=progress)
+    aligner = layout.aligner(vlm.identity)
+    if not aligner.exists():
+        embeddings = load_embeddings(dataset.root, vlm.identity)
+        train_eps, held_eps = aligner_split(len(embeddings))
+        model = train_aligner(
+            torch.cat([embeddings[i] for i in train_eps]), config.aligner, progress=progress
+        )
+        save_aligner(model, aligner, vlm.identity)
+        out = layout.aligner_diagnostic(vlm.identity)
+        diagnose_aligner(model, vlm, dataset, embeddings, held_eps, out, train_eps == held_eps)
 
 
 def record_pretraining(
@@ -179,9 +196,9 @@ def record_pretraining(
         "pretraining_seed": seed,
     }
     path = layout.meta
-    if not path.exists():
+    if not path.exists() and distributed.is_main():
         path.write_text(json.dumps(meta, indent=2))
-        return
+    distributed.barrier()  # data-parallel ranks check what rank 0 wrote
     old = json.loads(path.read_text())
     for key in ("domain", "preset", "vlm"):
         if old.get(key) != meta[key]:

@@ -26,6 +26,9 @@ from founder_gym.agents.prompt_goals import IgnoredPrompts, prompt_digest
 from founder_gym.baselines.dataset_buffer import DatasetReplayBuffer
 from founder_gym.baselines.drq import DrQEncoder
 from founder_gym.common.checkpoint_io import config_from_dict, load_weights
+from founder_gym.common.distributed import announce, describe
+from founder_gym.common.precision import autocast, check_precision
+from founder_gym.common.precision import resolve as resolve_precision
 from founder_gym.common.presets import choose
 from founder_gym.data.dataset import OfflineDataset
 from founder_gym.data.experts import sb3_policy_weights
@@ -49,6 +52,8 @@ class TD3Config:
         bc_alpha: TD3+BC's alpha (``None``: plain TD3).
         train_chunk: gradient steps per ``TD3.train`` call (progress bar granularity).
         seed: seed.
+        precision: ``auto`` (bf16 autocast of the updates where this machine runs it faster),
+            ``fp32`` or ``bf16``.
     """
 
     frames: int = 3
@@ -64,8 +69,10 @@ class TD3Config:
     bc_alpha: float | None = None
     train_chunk: int = 50
     seed: int = 0
+    precision: str = "auto"
 
     def __post_init__(self) -> None:
+        check_precision(self.precision, "TD3Config.precision")
         for name in (
             "frames",
             "steps",
@@ -282,10 +289,14 @@ class OfflineTD3:
         self.model._current_progress_remaining = 1.0
         steps = total_steps or self.config.steps
         chunk = self.config.train_chunk
+        choice = resolve_precision(self.config.precision, self.model.device)
+        line = describe(choice.describe(), self.model.device, str(self.config.batch_size))
+        announce("offline TD3", line)
         for done in trange(0, steps, chunk, desc="offline TD3", disable=not self.progress):
-            self.model.train(
-                gradient_steps=min(chunk, steps - done), batch_size=self.config.batch_size
-            )
+            with autocast(choice, self.model.device):
+                self.model.train(
+                    gradient_steps=min(chunk, steps - done), batch_size=self.config.batch_size
+                )
         self.meta = {
             "domain": self.domain,
             "prompt": prompt if isinstance(prompt, str) else "<video>",

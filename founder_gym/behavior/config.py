@@ -25,6 +25,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+from founder_gym.common.precision import check_precision
 from founder_gym.common.presets import choose
 
 REWARDS = ("temporal_distance", "cosine", "wm_clip")
@@ -54,6 +55,8 @@ class BehaviorConfig:
             ``goal_every`` env steps (the paper's Minecraft choice); otherwise its mean.
         goal_every: env steps between goal re-selections at rollout.
         steps, checkpoint_every, log_every, seed: training.
+        precision: ``auto`` (bf16 autocast of the imagination and the actor/critic losses
+            where this machine runs it faster), ``fp32`` or ``bf16``.
     """
 
     units: int = 512
@@ -81,8 +84,10 @@ class BehaviorConfig:
     checkpoint_every: int = 500
     log_every: int = 50
     seed: int = 0
+    precision: str = "auto"
 
     def __post_init__(self) -> None:
+        check_precision(self.precision, "BehaviorConfig.precision")
         for name in ("units", "layers", "horizon", "actor_lr", "critic_lr", "batch_size", "steps"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"BehaviorConfig.{name} must be > 0, got {getattr(self, name)!r}")

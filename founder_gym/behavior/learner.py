@@ -18,6 +18,9 @@ from torch import nn
 
 from founder_gym.behavior.config import BehaviorConfig
 from founder_gym.behavior.networks import Actor, Critic, Moments, RunningStats, lambda_returns
+from founder_gym.common import distributed
+from founder_gym.common.precision import autocast
+from founder_gym.common.precision import resolve as resolve_precision
 from founder_gym.worldmodel.model import WorldModel
 from founder_gym.worldmodel.rssm import State
 
@@ -73,6 +76,7 @@ class ImaginationLearner(nn.Module):
     ) -> None:
         super().__init__()
         self.config = config
+        self.precision = resolve_precision(config.precision)
         self.goal_size = goal_size or feat_size
         self.actor = Actor(feat_size + self.goal_size, action_dim, discrete, config)
         self.critic = Critic(feat_size + self.goal_size, config)
@@ -92,8 +96,9 @@ class ImaginationLearner(nn.Module):
 
         Returns ``feat`` ``(N, H + 1, F)``, ``logp`` and ``entropy`` ``(N, H)``."""
         state, feats, logps, ents = start, [start.feat], [], []
+        goal_part = self.actor.goal_part(goal)  # the goal's share of the first layer, once
         for _ in range(self.config.horizon):
-            action, logp, ent = self.actor(torch.cat([state.feat, goal], -1))
+            action, logp, ent = self.actor.act_split(state.feat, goal_part)
             state = wm.rssm.img_step(state, action)
             feats.append(state.feat)
             logps.append(logp)
@@ -109,19 +114,24 @@ class ImaginationLearner(nn.Module):
     ) -> dict[str, float]:
         """One actor and one critic update. ``wm`` and the reward's modules must be frozen."""
         c = self.config
-        traj = self.imagine(wm, start, goal)
-        feat = traj["feat"]
-        goal_t = goal[:, None].expand(-1, feat.shape[1], -1)
-        raw_reward = reward_fn(feat[:, 1:], goal)
+        mixed = autocast(self.precision.precision, goal.device)  # a reusable context
+        with mixed:
+            traj = self.imagine(wm, start, goal)
+            traj = {k: v.float() for k, v in traj.items()}
+            feat = traj["feat"]
+            reached = feat[:, 1:].contiguous()  # (N, H, F); a strided view slows the heads
+            raw_reward = reward_fn(reached, goal).float()
+            cont_logits = wm.cont(reached).squeeze(-1).float()
         if c.reward_norm:
             self.reward_stats.update(raw_reward)
             reward = self.reward_stats.normalize(raw_reward)
         else:
             reward = raw_reward
-        cont = torch.sigmoid(wm.cont(feat[:, 1:]).squeeze(-1))
+        cont = torch.sigmoid(cont_logits)
         discount = c.gamma * cont
-        x = torch.cat([feat, goal_t], -1)
-        values = self.slow_critic(x)
+        with mixed:  # critics over concat(z_t, z_g), the goal's first-layer share once per row
+            slow = self.slow_critic
+            values = slow.twohot.mean(slow.logits_split(feat, slow.goal_part(goal)).float())
         returns = lambda_returns(reward, values, discount, c.lam)
         weight = (
             torch.cumprod(
@@ -139,13 +149,17 @@ class ImaginationLearner(nn.Module):
         actor_loss = -(weight * (objective + c.entropy * traj["entropy"])).mean()
         self.actor_opt.zero_grad(set_to_none=True)
         actor_loss.backward()
+        distributed.average_gradients(list(self.actor.parameters()))
         actor_norm = nn.utils.clip_grad_norm_(self.actor.parameters(), c.grad_clip)
         self.actor_opt.step()
 
-        logits = self.critic.logits(x[:, :-1].detach())
+        with mixed:
+            goal_part = self.critic.goal_part(goal.detach())
+            logits = self.critic.logits_split(feat[:, :-1].detach(), goal_part).float()
         critic_loss = (weight * self.critic.twohot.loss(logits, returns.detach())).mean()
         self.critic_opt.zero_grad(set_to_none=True)
         critic_loss.backward()
+        distributed.average_gradients(list(self.critic.parameters()))
         nn.utils.clip_grad_norm_(self.critic.parameters(), c.grad_clip)
         self.critic_opt.step()
         with torch.no_grad():

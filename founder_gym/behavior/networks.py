@@ -14,6 +14,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from founder_gym.behavior.config import BehaviorConfig
+from founder_gym.common import distributed
 from founder_gym.common.distributions import TwoHot
 from founder_gym.worldmodel.networks import mlp
 
@@ -45,7 +46,27 @@ class Actor(nn.Module):
             deterministic: the mode (the tanh of the mean, or the most likely index).
             generator: the RNG of the sample (on ``x``'s device); torch's global RNG when None.
         """
-        raw = self.net(x)
+        return self._act(self.net(x), deterministic, generator)
+
+    def goal_part(self, goal: torch.Tensor) -> torch.Tensor:
+        """The goal half of the first layer, ``(N, G) -> (N, units)``: computed once per
+        rollout and reused at every step by :meth:`act_split`."""
+        return goal_projection(self.net, goal)
+
+    def act_split(
+        self,
+        feat: torch.Tensor,
+        goal_part: torch.Tensor,
+        deterministic: bool = False,
+        generator: torch.Generator | None = None,
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """``forward(concat(feat, goal))`` from ``(N, F)`` features and the goal's
+        :meth:`goal_part` (a Linear over a concatenation is the sum of its halves)."""
+        return self._act(split_forward(self.net, feat, goal_part), deterministic, generator)
+
+    def _act(
+        self, raw: torch.Tensor, deterministic: bool, generator: torch.Generator | None
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         c = self.config
         if self.discrete:
             probs = raw.softmax(-1)
@@ -94,6 +115,28 @@ class Critic(nn.Module):
         """Value ``(...)``."""
         return self.twohot.mean(self.net(x))
 
+    def goal_part(self, goal: torch.Tensor) -> torch.Tensor:
+        """The goal half of the first layer, ``(N, G) -> (N, units)``."""
+        return goal_projection(self.net, goal)
+
+    def logits_split(self, feat: torch.Tensor, goal_part: torch.Tensor) -> torch.Tensor:
+        """``logits(concat(feat, goal))`` for ``(N, L, F)`` features of one goal per row."""
+        return split_forward(self.net, feat, goal_part[:, None])
+
+
+def goal_projection(net: nn.Sequential, goal: torch.Tensor) -> torch.Tensor:
+    """``goal @ W_goal.T``: the goal columns (the last ``G``) of ``net``'s first Linear."""
+    weight = net[0].weight
+    return F.linear(goal, weight[:, weight.shape[1] - goal.shape[-1] :])
+
+
+def split_forward(net: nn.Sequential, feat: torch.Tensor, goal_part: torch.Tensor) -> torch.Tensor:
+    """``net(concat(feat, goal))`` given :func:`goal_projection` of the goal (broadcast
+    against ``feat``'s leading dimensions): the goal's share of the first layer is computed
+    once per goal instead of once per state."""
+    weight = net[0].weight
+    return net[1:](F.linear(feat, weight[:, : feat.shape[-1]]) + goal_part)
+
 
 def lambda_returns(
     rewards: torch.Tensor, values: torch.Tensor, discounts: torch.Tensor, lam: float
@@ -126,7 +169,9 @@ class Moments(nn.Module):
 
     @torch.no_grad()
     def update(self, x: torch.Tensor) -> None:
-        flat = x.detach().flatten().float()
+        """Fold in the percentiles of ``x`` ``(N, ...)`` (of the global batch: the
+        data-parallel ranks' shards are gathered first)."""
+        flat = distributed.gather(x.detach().float()).flatten()
         low, high = torch.quantile(flat, self.low_q), torch.quantile(flat, self.high_q)
         if self.count == 0:
             self.low.copy_(low)
@@ -152,7 +197,9 @@ class RunningStats(nn.Module):
 
     @torch.no_grad()
     def update(self, x: torch.Tensor) -> None:
-        mean, var = x.detach().float().mean(), x.detach().float().var()
+        """Fold in the mean and variance of ``x`` ``(N, ...)`` (over every rank's shard)."""
+        flat = distributed.gather(x.detach().float())
+        mean, var = flat.mean(), flat.var()
         if self.count == 0:
             self.mean.copy_(mean)
             self.var.copy_(var)

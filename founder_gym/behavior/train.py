@@ -25,6 +25,7 @@ from founder_gym.behavior.learner import (
     freeze,
     start_states,
 )
+from founder_gym.common import distributed
 from founder_gym.common.checkpoint_io import (
     config_from_dict,
     load_weights,
@@ -148,19 +149,25 @@ def train_behavior(
         loop.restore()
     else:
         loop.fresh()
-        save_file({k: v.detach().clone() for k, v in goal_tensors.items()}, str(out / GOAL_FILE))
+        if distributed.is_main():
+            goals = {k: v.detach().clone() for k, v in goal_tensors.items()}
+            save_file(goals, str(out / GOAL_FILE))
     write_run_config(out, {**meta, "config": asdict(config)})
-    rows = len(states)
+    rows, shard = len(states), distributed.shard(config.batch_size)
+    line = distributed.describe(
+        learner.precision.describe(), "cpu", f"{config.batch_size}x{config.horizon}"
+    )
+    distributed.announce(settings.desc, line)
 
     def step_fn(step: int) -> dict[str, float]:
         rng = np.random.default_rng((config.seed, step))
         gen = torch.Generator().manual_seed(int(rng.integers(2**31)))
-        pick = torch.from_numpy(rng.integers(0, rows, config.batch_size))
+        pick = torch.from_numpy(rng.integers(0, rows, config.batch_size)[shard])
         begin = start_states(states.deter[pick], states.probs[pick], gen)
         return learner.train_step(wm, begin, row_goals(pick, gen), reward_fn)
 
     result = loop.run(step_fn)
-    if result.steps_run:
+    if result.steps_run and distributed.is_main():
         rewards = read_metric(out / METRICS_FILE, "reward")
         warn_if_unhealthy(behaviour_health(rewards, f"behaviour {out.name}"))
     return learner, result.last

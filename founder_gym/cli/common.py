@@ -1,5 +1,6 @@
 """Argument helpers shared by the CLI stage modules: the prompt arguments of ``learn`` and
-``baseline td3`` (``--prompt`` / ``--prompt-video`` / ``--task``) and their prompt."""
+``baseline td3`` (``--prompt`` / ``--prompt-video`` / ``--task``) and their prompt, and the
+``--backend`` / ``--address`` of the commands that fan work out over a Ray cluster."""
 
 from __future__ import annotations
 
@@ -50,3 +51,19 @@ def prompt_of(args: argparse.Namespace) -> str | np.ndarray | None:
     if args.prompt_video is None:
         return None
     return load_prompt_video(args.prompt_video)
+
+
+def add_backend_arguments(p: argparse.ArgumentParser, what: str) -> None:
+    """``--backend local|ray`` and ``--address`` of commands that fan ``what`` out."""
+    p.add_argument(
+        "--backend",
+        choices=("local", "ray"),
+        default="local",
+        help=f"run the {what} here (local) or as tasks of a Ray cluster (ray; "
+        "pip install 'founder-gym[distributed]')",
+    )
+    p.add_argument(
+        "--address",
+        help="the Ray cluster's address (default $RAY_ADDRESS, else a local instance of "
+        "--workers CPUs)",
+    )

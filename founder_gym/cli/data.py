@@ -7,6 +7,8 @@ from pathlib import Path
 
 from rich.console import Console
 
+from founder_gym.cli.common import add_backend_arguments
+
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
     """Register the dataset commands on the ``founder-gym`` parser."""
@@ -36,6 +38,7 @@ def _add_collect(sub: argparse._SubParsersAction) -> None:
         help="train the domain's RL experts on the state first (DIR/experts/runs/, resumable)",
     )
     p.add_argument("--seed", type=int, default=0)
+    add_backend_arguments(p, "collection jobs")
     p.set_defaults(func=_collect)
 
 
@@ -90,6 +93,8 @@ def _collect(args: argparse.Namespace, console: Console) -> int:
         seed=args.seed,
         experts=ExpertSource(args.experts),
         train_experts=args.train_experts,
+        backend=args.backend,
+        address=args.address,
     )
     _log_collection(Path(args.out), args, report)
     console.print(

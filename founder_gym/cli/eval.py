@@ -12,6 +12,7 @@ from pathlib import Path
 
 from rich.console import Console
 
+from founder_gym.cli.common import add_backend_arguments
 from founder_gym.cli.vlm import add_vlm_arguments, vlm_from_args
 
 
@@ -38,6 +39,10 @@ def _add_evaluate(sub: argparse._SubParsersAction) -> None:
         help="also record the agent's own reward along its rollouts and plot real vs pseudo "
         "return (FOUNDER, w/o TempD, WM-CLIP)",
     )
+    p.add_argument(
+        "--workers", type=int, default=2, help="Ray tasks the episodes are cut into (--backend ray)"
+    )
+    add_backend_arguments(p, "evaluation episodes")
     p.set_defaults(func=_evaluate)
 
 
@@ -105,14 +110,29 @@ def _evaluate(args: argparse.Namespace, console: Console) -> int:
         if not isinstance(agent, Founder):
             raise ValueError(f"{args.agent}: --pseudo needs a FOUNDER agent")
         trace_fn = pseudo_reward_fn(agent)
-    result = evaluate(
-        agent,
-        args.task,
-        n_episodes=args.episodes,
-        seed=args.seed,
-        video_dir=args.video_dir,
-        trace_fn=trace_fn,
-    )
+    if args.backend == "ray":
+        from founder_gym.eval.ray_evaluate import evaluate_on_ray
+
+        if args.video_dir:
+            raise ValueError("--video-dir needs --backend local (each Ray task runs apart)")
+        result = evaluate_on_ray(
+            args.agent if trace_fn is None else agent,
+            args.task,
+            n_episodes=args.episodes,
+            seed=args.seed,
+            workers=args.workers,
+            address=args.address,
+            trace_fn=trace_fn,
+        )
+    else:
+        result = evaluate(
+            agent,
+            args.task,
+            n_episodes=args.episodes,
+            seed=args.seed,
+            video_dir=args.video_dir,
+            trace_fn=trace_fn,
+        )
     console.print(
         f"{result['env_id']}: mean return {result['mean_return']:.1f}, "
         f"normalized {result['mean_normalized']:.3f} over {args.episodes} episodes"

@@ -8,6 +8,7 @@ import argparse
 from rich.console import Console
 
 from founder_gym.cli.vlm import add_vlm_arguments, vlm_from_args
+from founder_gym.common.precision import PRECISIONS
 
 
 def add_commands(sub: argparse._SubParsersAction, pretrain: argparse._SubParsersAction) -> None:
@@ -29,6 +30,20 @@ def _grounding_arguments(q: argparse.ArgumentParser) -> None:
     q.add_argument("--steps", type=int, help="total gradient steps (default: the preset's)")
     q.add_argument("--seed", type=int)
     q.add_argument("--resume", action="store_true", help="continue the stage's checkpoint")
+    q.add_argument(
+        "--precision",
+        choices=PRECISIONS,
+        help="auto (default: bf16 where this machine runs it faster), fp32 or bf16",
+    )
+
+
+def _preset_args(args: argparse.Namespace) -> dict:
+    return {
+        "name": args.preset,
+        "steps": args.steps,
+        "seed": args.seed,
+        "precision": args.precision,
+    }
 
 
 def _pretrain_mapping(args: argparse.Namespace, console: Console) -> int:
@@ -40,7 +55,7 @@ def _pretrain_mapping(args: argparse.Namespace, console: Console) -> int:
     vlm = vlm_from_args(args)
     dataset = read_run_config(args.run)["dataset"]["root"]
     embed_dataset(dataset, vlm)  # cached: only missing episodes are embedded
-    mapping = preset(args.preset, steps=args.steps, seed=args.seed).mapping
+    mapping = preset(**_preset_args(args)).mapping
     result = train_mapping(args.run, vlm.identity, mapping, resume=args.resume)
     console.print(
         "held-out mapping diagnostic: distance of Q(e_t) to the true state "
@@ -55,7 +70,7 @@ def _pretrain_distance(args: argparse.Namespace, console: Console) -> int:
     from founder_gym.grounding.config import preset
     from founder_gym.grounding.train import train_distance
 
-    distance = preset(args.preset, steps=args.steps, seed=args.seed).distance
+    distance = preset(**_preset_args(args)).distance
     result = train_distance(args.run, distance, resume=args.resume)
     console.print(
         "held-out distance diagnostic: Spearman(predicted, true gap) "

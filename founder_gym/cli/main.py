@@ -29,6 +29,10 @@ Subcommands:
 distance), ``agents`` (learn, ground), ``baselines`` (baseline), ``eval`` (evaluate, compare,
 reward-eval, prompt-set, report, prompt-video) and ``doctor`` (doctor).
 
+Data-parallel training: ``torchrun --nproc-per-node N founder-gym pretrain wm|mapping|distance
+...`` or ``... founder-gym learn ...`` trains over N processes
+(:mod:`founder_gym.common.distributed`); other commands refuse to run under torchrun.
+
 Errors of the user's input or files (a bad argument, a missing dataset or checkpoint, a
 non-finite loss, a missing optional dependency) print one ``error: ...`` line and exit with
 status 2; any other exception is a bug and keeps its traceback.
@@ -37,6 +41,7 @@ status 2; any other exception is a bug and keeps its traceback.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -47,6 +52,7 @@ from founder_gym.cli import agents, baselines, data, doctor, expert, grounding, 
 from founder_gym.cli import eval as evaluation
 
 PIPED_WIDTH = 160
+DATA_PARALLEL = ("pretrain wm", "pretrain mapping", "pretrain distance", "learn")
 
 
 def _cmd_tasks(args: argparse.Namespace, console: Console) -> int:
@@ -124,6 +130,24 @@ def _user_errors() -> tuple[type[Exception], ...]:
     )
 
 
+def _join_data_parallel(args: argparse.Namespace) -> bool:
+    """Join torchrun's process group when launched by it (raises for a command that does
+    not train data-parallel); whether this process prints (rank 0)."""
+    from founder_gym.common import distributed
+
+    if int(os.environ.get("WORLD_SIZE", "1") or 1) <= 1:
+        return True
+    command = " ".join(
+        part for part in (args.command, getattr(args, "pretrain_command", None)) if part
+    )
+    if command not in DATA_PARALLEL:
+        raise ValueError(
+            f"founder-gym {command} does not train data-parallel; run it without torchrun "
+            f"(data-parallel commands: {', '.join(DATA_PARALLEL)})"
+        )
+    return distributed.init_from_env(getattr(args, "device", "cpu")).is_main
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``founder-gym`` console script."""
     args = build_parser().parse_args(argv)
@@ -131,9 +155,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     console = Console() if sys.stdout.isatty() else Console(width=PIPED_WIDTH)
     user_errors = _user_errors()
     try:
+        console.quiet = not _join_data_parallel(args)  # ranks > 0 print nothing
         return args.func(args, console)
     except user_errors as error:
-        console.print(f"[red]error:[/red] {error}")
+        shown = Console(stderr=True) if console.quiet else console  # ranks > 0 say it too
+        shown.print(f"[red]error:[/red] {error}")
         return 2
 
 

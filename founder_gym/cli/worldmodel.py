@@ -6,6 +6,8 @@ import argparse
 
 from rich.console import Console
 
+from founder_gym.common.precision import PRECISIONS
+
 
 def add_commands(sub: argparse._SubParsersAction, pretrain: argparse._SubParsersAction) -> None:
     """Register ``pretrain wm`` on the shared ``pretrain`` group and ``encode`` on ``sub``."""
@@ -25,9 +27,19 @@ def _add_pretrain_wm(pretrain: argparse._SubParsersAction) -> None:
     q.add_argument("--resume", action="store_true", help="continue the run in --out")
     q.add_argument("--batch-size", type=int)
     q.add_argument("--seq-len", type=int)
-    q.add_argument("--precision", choices=("fp32", "bf16"))
+    q.add_argument(
+        "--precision",
+        choices=PRECISIONS,
+        help="auto (default: bf16 where this machine runs it faster), fp32 or bf16",
+    )
     q.add_argument("--compile", action="store_true", default=None, help="torch.compile")
     q.add_argument("--channels-last", action="store_true", default=None)
+    q.add_argument(
+        "--recompute",
+        action="store_true",
+        default=None,
+        help="recompute the conv activations in the backward pass (less memory, ~20%% slower)",
+    )
     q.add_argument("--checkpoint-every", type=int)
     q.add_argument("--video-every", type=int)
     q.add_argument("--seed", type=int)
@@ -49,6 +61,7 @@ def _pretrain_wm(args: argparse.Namespace, console: Console) -> int:
         precision=args.precision,
         compile=args.compile,
         channels_last=args.channels_last,
+        recompute=args.recompute,
         checkpoint_every=args.checkpoint_every,
         video_every=args.video_every,
         seed=args.seed,

@@ -19,7 +19,10 @@ stopped. The loop owns what is the same for every stage:
   ``OUT/metrics.jsonl`` (on resume, lines past the checkpoint's step are dropped);
 * a stop with :class:`~founder_gym.common.errors.NonFiniteLossError` naming the term as soon
   as a metric is NaN or infinite (the last good checkpoint stays on disk);
-* an optional learning-rate schedule.
+* an optional learning-rate schedule;
+* data-parallel ranks (``torchrun``, :mod:`founder_gym.common.distributed`): every rank
+  starts from rank 0's weights, the logged scalars are means over ranks, and rank 0 alone
+  writes the checkpoint, TensorBoard and ``metrics.jsonl``.
 """
 
 from __future__ import annotations
@@ -37,6 +40,7 @@ from typing import Any, Protocol, TypeVar
 import torch
 from tqdm import tqdm
 
+from founder_gym.common import distributed
 from founder_gym.common.errors import NonFiniteLossError
 from founder_gym.common.training_state import (
     CHECKPOINT_DIR,
@@ -120,8 +124,9 @@ def gradient_step(
     desc: str,
     step: int,
 ) -> torch.Tensor | None:
-    """One optimiser update of ``loss``: backward, clip the global gradient norm to
-    ``grad_clip`` (none when ``None``), step.
+    """One optimiser update of ``loss``: backward, average the gradients over data-parallel
+    ranks (:mod:`founder_gym.common.distributed`; nothing in one process), clip the global
+    gradient norm to ``grad_clip`` (none when ``None``), step.
 
     Returns:
         The gradient norm before clipping (``None`` without clipping).
@@ -133,6 +138,7 @@ def gradient_step(
     check_finite({"total": loss}, desc, step)
     optimizer.zero_grad(set_to_none=True)
     loss.backward()
+    distributed.average_gradients(parameters)  # data-parallel ranks: the global batch's mean
     norm = None
     if grad_clip is not None:
         norm = torch.nn.utils.clip_grad_norm_(parameters, grad_clip)
@@ -208,7 +214,9 @@ class TrainingLoop:
                 f"{self.out} already holds a trained {self.settings.desc}; "
                 "pass --resume (resume=True) to continue it or remove the folder"
             )
-        self.out.mkdir(parents=True, exist_ok=True)
+        if distributed.is_main():
+            self.out.mkdir(parents=True, exist_ok=True)
+        distributed.broadcast_parameters(self.module)
         self.step = 0
         return {"step": 0}
 
@@ -228,7 +236,9 @@ class TrainingLoop:
                 self.step,
                 self.settings.steps,
             )
-        self._drop_metrics_after(self.step)
+        if distributed.is_main():
+            self._drop_metrics_after(self.step)
+        distributed.broadcast_parameters(self.module)
         return state
 
     def _drop_metrics_after(self, step: int) -> None:
@@ -243,8 +253,10 @@ class TrainingLoop:
         path.write_text("".join(line + "\n" for line in lines))
 
     def _checkpoint(self) -> None:
-        extra = self.extra_state() if self.extra_state is not None else {}
-        write_checkpoint(self.out, self.module, self.optimizer, {**extra, "step": self.step})  # type: ignore[arg-type]
+        if distributed.is_main():
+            extra = self.extra_state() if self.extra_state is not None else {}
+            write_checkpoint(self.out, self.module, self.optimizer, {**extra, "step": self.step})  # type: ignore[arg-type]
+        distributed.barrier()  # no rank reads the stage's files before they are complete
 
     def run(
         self,
@@ -263,10 +275,12 @@ class TrainingLoop:
         from torch.utils.tensorboard import SummaryWriter
 
         s = self.settings
-        writer = SummaryWriter(str(self.out / TB_DIR), purge_step=self.step)
+        main = distributed.is_main()
+        writer = SummaryWriter(str(self.out / TB_DIR), purge_step=self.step) if main else None
         start, t0 = self.step, time.perf_counter()
         last: dict[str, float] = {}
-        bar = tqdm(total=s.steps, initial=self.step, desc=s.desc, disable=not self.progress)
+        show = self.progress and main
+        bar = tqdm(total=s.steps, initial=self.step, desc=s.desc, disable=not show)
         try:
             while self.step < s.steps:
                 if self.lr_schedule is not None:
@@ -278,9 +292,10 @@ class TrainingLoop:
                 self.step += 1
                 bar.update(1)
                 if self.step % s.log_every == 0 or self.step == s.steps:
-                    last = {k: float(v) for k, v in metrics.items()}
+                    last = distributed.mean_over_ranks({k: float(v) for k, v in metrics.items()})
                     last["steps_per_s"] = (self.step - start) / max(time.perf_counter() - t0, 1e-9)
-                    self._log(writer, last)
+                    if writer is not None:
+                        self._log(writer, last)
                     bar.set_postfix({k: f"{last[k]:.4g}" for k in s.postfix if k in last})
                 if on_step is not None:
                     on_step(self.step)
@@ -288,7 +303,8 @@ class TrainingLoop:
                     self._checkpoint()
         finally:
             bar.close()
-            writer.close()
+            if writer is not None:
+                writer.close()
         return LoopResult(self.step, self.step - start, time.perf_counter() - t0, last)
 
     def _log(self, writer: Any, values: dict[str, float]) -> None:

@@ -23,6 +23,7 @@ from typing import Any
 import torch
 from safetensors.torch import save_file
 
+from founder_gym.common import distributed
 from founder_gym.common.checkpoint_io import load_weights
 from founder_gym.common.errors import CheckpointError
 
@@ -103,6 +104,9 @@ def read_run_config(run: str | Path, kind: str = "training") -> dict[str, Any]:
 
 
 def write_run_config(run: Path, payload: dict[str, Any]) -> None:
+    """``run/config.json``, atomically; only rank 0 writes under data parallelism."""
+    if not distributed.is_main():
+        return
     run.mkdir(parents=True, exist_ok=True)
     tmp = run / f".{CONFIG_FILE}.tmp"
     tmp.write_text(json.dumps(payload, indent=2, sort_keys=True))

@@ -31,6 +31,7 @@ from typing import Any
 import gymnasium as gym
 from tqdm import tqdm
 
+from founder_gym.common.ray_cluster import check_backend
 from founder_gym.data.episode import Episode
 from founder_gym.data.expert_rollout import ExpertMix, run_expert
 from founder_gym.data.experts import EXPERT_SUFFIX
@@ -196,13 +197,17 @@ def collect(
     env_kwargs: dict[str, Any] | None = None,
     experts: ExpertSource | None = None,
     train_experts: bool = False,
+    backend: str = "local",
+    address: str | None = None,
 ) -> CollectReport:
     """Collect ``parts`` into the dataset at ``out`` (created, or resumed).
 
     ``env_kwargs`` go to every ``gym.make`` (e.g. ``{"image_size": 32}`` for small images;
     the dataset's ``image_size`` must match). ``experts`` says where expert episodes come
     from (default: the shipped experts); ``train_experts`` trains them first (see
-    :func:`train_domain_experts`).
+    :func:`train_domain_experts`). ``backend="ray"`` runs the jobs as tasks of a Ray
+    cluster (``address``, default a local instance of ``workers`` CPUs;
+    :mod:`founder_gym.data.ray_collect`), writing the same episodes as the local backend.
 
     Raises:
         ValueError: a bad part, worker count, or a dataset of another domain at ``out``.
@@ -211,6 +216,7 @@ def collect(
     config = config or PolicyConfig()
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
+    check_backend(backend)
     tasks_of_domain(domain)
     for part in parts:
         _check_part(domain, part)
@@ -243,7 +249,11 @@ def collect(
         bar.set_postfix(frames_per_s=f"{report.steps_written / (time.perf_counter() - start):.0f}")
 
     try:
-        if workers == 1:
+        if backend == "ray":
+            from founder_gym.data.ray_collect import run_jobs_on_ray
+
+            run_jobs_on_ray(jobs, out, config, workers, write, env_kwargs, experts, address)
+        elif workers == 1:
             for job in jobs:
                 run_job(job, out, write, config, env_kwargs, experts)
         else:

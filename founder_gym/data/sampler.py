@@ -32,6 +32,9 @@ class SequenceSampler:
         prefetch: batches prepared ahead in a background thread (0: none).
         start_batch: index of the first batch this sampler yields.
         episodes: sample only from these episode indices (default: all).
+        shard: the rows of each batch this sampler yields (a data-parallel rank's share,
+            :func:`founder_gym.common.distributed.shard`); batch ``k`` is still drawn whole
+            from ``(seed, k)``, so the ranks' shards together are one process's batch.
 
     Raises:
         ValueError: bad sizes, or no episode holds ``T`` steps.
@@ -46,6 +49,7 @@ class SequenceSampler:
         prefetch: int = 0,
         start_batch: int = 0,
         episodes: np.ndarray | list[int] | None = None,
+        shard: slice | None = None,
     ) -> None:
         if batch_size < 1 or seq_len < 1:
             raise ValueError(f"batch_size and seq_len must be >= 1, got {batch_size}, {seq_len}")
@@ -74,6 +78,7 @@ class SequenceSampler:
         self._seed = seed
         self._next = start_batch
         self._prefetch = prefetch
+        self._shard = shard if shard is not None else slice(None)
         self._queue: queue.Queue | None = None
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
@@ -86,7 +91,7 @@ class SequenceSampler:
     def _draw(self) -> tuple[np.ndarray, np.ndarray]:
         rng = np.random.default_rng((self._seed, self._next))
         self._next += 1
-        flat = rng.integers(0, self.num_windows, self.batch_size)
+        flat = rng.integers(0, self.num_windows, self.batch_size)[self._shard]
         episodes = np.searchsorted(self._cumulative, flat, side="right")
         starts = flat - (self._cumulative[episodes] - self._windows[episodes])
         return episodes, starts

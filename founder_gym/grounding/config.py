@@ -9,6 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass, fields, replace
 from typing import Any
 
+from founder_gym.common.precision import check_precision
 from founder_gym.common.presets import choose
 
 
@@ -29,6 +30,8 @@ class StageTraining:
         checkpoint_every, log_every: steps between checkpoints / TensorBoard scalars.
         holdout_every: every n-th episode is held out for the diagnostic.
         seed: seed of weights and batches.
+        precision: ``auto`` (bf16 autocast where this machine runs it faster), ``fp32`` or
+            ``bf16`` (:mod:`founder_gym.common.precision`).
     """
 
     steps: int = 5000
@@ -39,11 +42,13 @@ class StageTraining:
     log_every: int = 50
     holdout_every: int = 10
     seed: int = 0
+    precision: str = "auto"
 
     def __post_init__(self) -> None:
         _check_positive(
             self, ("steps", "batch_size", "lr", "grad_clip", "checkpoint_every", "log_every")
         )
+        check_precision(self.precision, f"{type(self).__name__}.precision")
 
 
 @dataclass(frozen=True)

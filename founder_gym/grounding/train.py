@@ -24,9 +24,12 @@ from typing import Any
 import numpy as np
 import torch
 
+from founder_gym.common import distributed
 from founder_gym.common.checkpoint_io import config_from_dict, load_weights, require_keys
 from founder_gym.common.errors import CheckpointError
 from founder_gym.common.health import distance_health, mapping_health, warn_if_unhealthy
+from founder_gym.common.precision import autocast
+from founder_gym.common.precision import resolve as resolve_precision
 from founder_gym.common.run_layout import WorldModelRun
 from founder_gym.common.stats import spearman
 from founder_gym.common.training_loop import (
@@ -89,12 +92,17 @@ def fit(
 ) -> tuple[int, dict[str, float]]:
     """Adam over ``batch_loss(step)`` in the shared resumable loop; returns (final step,
     last metrics). ``meta`` (with the config actually trained) becomes ``out/config.json``.
+    ``batch_loss`` runs under the config's precision and, with data-parallel ranks, on this
+    rank's shard of the global batch (it slices with :func:`distributed.shard`).
 
     Raises:
         FileExistsError: ``out`` holds a run and ``resume`` is not set.
         CheckpointError: ``resume`` without a checkpoint.
         NonFiniteLossError: a non-finite loss (the last checkpoint is kept).
     """
+    choice = resolve_precision(config.precision)
+    line = distributed.describe(choice.describe(), "cpu", str(config.batch_size))
+    distributed.announce(desc, line)
     optimizer = torch.optim.Adam(module.parameters(), lr=config.lr)
     settings = LoopSettings(config.steps, config.log_every, config.checkpoint_every, desc, out.name)
     loop = TrainingLoop(out, module, optimizer, settings, progress)
@@ -103,7 +111,9 @@ def fit(
     parameters = list(module.parameters())
 
     def step_fn(step: int) -> dict[str, torch.Tensor]:
-        loss, metrics = batch_loss(step)
+        with autocast(choice):
+            loss, metrics = batch_loss(step)
+        loss = loss.float()
         norm = gradient_step(loss, parameters, optimizer, config.grad_clip, desc, step)
         return {"loss": loss.detach(), **metrics, "grad_norm": norm}
 
@@ -196,7 +206,9 @@ def train_mapping(
 
     def batch_loss(index: int) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         rng = np.random.default_rng((config.seed, index))
-        rows = train_rows[torch.from_numpy(rng.integers(0, len(train_rows), config.batch_size))]
+        draw = rng.integers(0, len(train_rows), config.batch_size)
+        draw = draw[distributed.shard(config.batch_size)]
+        rows = train_rows[torch.from_numpy(draw)]
         return module.loss(embed[rows], states.deter[rows], states.probs[rows].float())
 
     meta = {
@@ -207,7 +219,8 @@ def train_mapping(
     }
     fit(module, batch_loss, out, meta, config, resume, "mapping", progress)
     result = mapping_diagnostic(module, embed, states, held_rows)
-    (out / "diagnostic.json").write_text(json.dumps(result, indent=2))
+    if distributed.is_main():
+        (out / "diagnostic.json").write_text(json.dumps(result, indent=2))
     warn_if_unhealthy(mapping_health(result, f"mapping {vlm_identity}"))
     return result
 
@@ -259,13 +272,15 @@ def train_distance(
 
     def batch_loss(index: int) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         state, goal, target, _ = sampler.sample(index)
-        return module.loss(state, goal, target)
+        rows = distributed.shard(len(state))
+        return module.loss(state[rows], goal[rows], target[rows])
 
     meta = {"kind": "distance", "feat_size": feat_size, "config": asdict(config)}
     fit(module, batch_loss, out, meta, config, resume, "distance", progress)
     held = PairSampler(states, held_eps if len(held_eps) >= 2 else train_eps, config)
     result = distance_diagnostic(module, held)
-    (out / "diagnostic.json").write_text(json.dumps(result, indent=2))
+    if distributed.is_main():
+        (out / "diagnostic.json").write_text(json.dumps(result, indent=2))
     warn_if_unhealthy(distance_health(result, out.name))
     return result
 

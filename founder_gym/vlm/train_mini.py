@@ -21,6 +21,9 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from founder_gym.common import distributed
+from founder_gym.common.precision import autocast, check_precision
+from founder_gym.common.precision import resolve as resolve_precision
 from founder_gym.common.training_loop import LoopSettings, TrainingLoop, gradient_step
 from founder_gym.data.dataset import OfflineDataset
 from founder_gym.vlm.captions import caption_clip, caption_meaning
@@ -28,6 +31,7 @@ from founder_gym.vlm.mini import MiniConfig, MiniVLMModel, load_minilm, minilm_s
 
 log = logging.getLogger("founder_gym")
 MAX_LOGIT_SCALE = 100.0
+PROBE_BATCH = 8  # clips of the precision probe's step
 STATE_CACHE_EPISODES = 4096
 SENTENCE_CACHE = 200_000
 
@@ -66,6 +70,8 @@ class MiniTrainConfig:
         log_every: steps between TensorBoard scalars.
         grad_clip: bound of the global gradient norm (None: no clipping, as the shipped
             weights were trained).
+        precision: ``auto`` (a probe of this model's own step picks bf16 autocast only
+            where it is faster here: small convolutions often are not), ``fp32`` or ``bf16``.
     """
 
     steps: int = 3000
@@ -78,8 +84,10 @@ class MiniTrainConfig:
     checkpoint_every: int = 250
     log_every: int = 10
     grad_clip: float | None = None
+    precision: str = "auto"
 
     def __post_init__(self) -> None:
+        check_precision(self.precision, "MiniTrainConfig.precision")
         for name in ("steps", "batch_size", "lr", "holdout_every", "checkpoint_every", "log_every"):
             if getattr(self, name) <= 0:
                 raise ValueError(
@@ -273,14 +281,30 @@ def train_mini(
         loop.fresh()
     parameters = [p for p in model.parameters() if p.requires_grad]
 
+    def forward(frames: torch.Tensor, captions: list[str]) -> torch.Tensor:
+        video = model.embed_video(frames).float()
+        text = model.embed_sentence(sentences_of(captions)).float()
+        scale = model.log_inv_temperature.exp().clamp(max=MAX_LOGIT_SCALE)
+        return contrastive_loss(video, text, clips.meanings, scale)
+
+    def probe_step() -> None:  # a batch drawn without moving the sampler's stream
+        state = clips.rng.bit_generator.state
+        frames, captions = clips.sample(PROBE_BATCH, config.domains_per_batch)
+        clips.rng.bit_generator.state = state
+        forward(frames, captions).backward()
+        optimizer.zero_grad(set_to_none=True)
+
+    # bf16 autocast made these small convolutions 6-20x slower on one AMX CPU (measured):
+    # the choice times this model's own step.
+    choice = resolve_precision(config.precision, "cpu", probe_step, "mini VLM step")
+    line = distributed.describe(choice.describe(), "cpu", str(config.batch_size))
+    distributed.announce("train mini VLM", line)
+
     def step_fn(step: int) -> dict[str, torch.Tensor]:
         frames, captions = clips.sample(config.batch_size, config.domains_per_batch)
-        sentences = sentences_of(captions)
-        # fp32: bf16 autocast makes these small convolutions 6-20x slower on CPU (measured).
-        video = model.embed_video(frames)
-        text = model.embed_sentence(sentences)
+        with autocast(choice):
+            loss = forward(frames, captions)
         scale = model.log_inv_temperature.exp().clamp(max=MAX_LOGIT_SCALE)
-        loss = contrastive_loss(video, text, clips.meanings, scale)
         gradient_step(loss, parameters, optimizer, config.grad_clip, "mini VLM", step)
         return {"loss": loss.detach(), "temperature": 1 / scale.detach()}
 

@@ -61,7 +61,8 @@ def load_world_model(run: str | Path, device: str | torch.device = "cpu") -> Any
     config = read_run_config(run)
     read_state(run)
     model_config: WorldModelConfig = model_config_from_dict(config["model"])
-    model = WorldModel(model_config, int(config["action_dim"]), config["train"]["precision"])
+    # Inference runs in what this machine does fastest, whatever the run trained in.
+    model = WorldModel(model_config, int(config["action_dim"]), "auto")
     load_weights(model, run / CHECKPOINT_DIR / WEIGHTS_FILE)
     return model.to(device).eval()
 

@@ -11,9 +11,9 @@ import json
 from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any
 
+from founder_gym.common.precision import check_precision
 from founder_gym.common.presets import choose
 
-PRECISIONS = ("fp32", "bf16")
 IMAGE_LOSSES = ("mse", "symlog")
 
 
@@ -109,9 +109,14 @@ class TrainConfig:
         lr: Adam learning rate.
         eps: Adam epsilon.
         grad_clip: gradient norm clip.
-        precision: ``fp32`` or ``bf16`` (CPU/GPU autocast of the conv encoder and decoder).
+        precision: ``auto`` (bf16 where this machine runs it faster, see
+            :mod:`founder_gym.common.precision`), ``fp32`` or ``bf16`` (autocast of the conv
+            encoder and decoder).
         compile: ``torch.compile`` the encoder and decoder.
         channels_last: channels-last memory format for the convolutions.
+        recompute: keep only the inputs of the conv encoder and decoder in training and
+            recompute their activations in the backward pass (activation checkpointing):
+            less memory for about one more forward pass of each.
         log_every: steps between TensorBoard scalars.
         video_every: steps between open-loop prediction GIFs (0: only at the end).
         checkpoint_every: steps between checkpoints (one is always written at the end).
@@ -127,9 +132,10 @@ class TrainConfig:
     lr: float = 1e-4
     eps: float = 1e-8
     grad_clip: float = 1000.0
-    precision: str = "fp32"
+    precision: str = "auto"
     compile: bool = False
     channels_last: bool = False
+    recompute: bool = False
     log_every: int = 25
     video_every: int = 500
     checkpoint_every: int = 250
@@ -143,8 +149,7 @@ class TrainConfig:
             _positive(name, getattr(self, name))
         for name in ("checkpoint_every", "context", "openloop_horizon"):
             _positive(name, getattr(self, name))
-        if self.precision not in PRECISIONS:
-            raise ValueError(f"precision must be one of {PRECISIONS}, got {self.precision!r}")
+        check_precision(self.precision)
         if self.video_every < 0 or self.prefetch < 0:
             raise ValueError("video_every and prefetch must be >= 0")
 

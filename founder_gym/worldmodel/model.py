@@ -13,8 +13,10 @@ from collections.abc import Callable
 import torch
 import torch.nn.functional as F
 from torch import nn
+from torch.utils.checkpoint import checkpoint
 
 from founder_gym.common.distributions import symlog
+from founder_gym.common.precision import autocast, check_precision
 from founder_gym.worldmodel.config import WorldModelConfig
 from founder_gym.worldmodel.networks import Decoder, Encoder, mlp, to_model_pixels
 from founder_gym.worldmodel.rssm import RSSM, State
@@ -29,26 +31,25 @@ class WorldModel(nn.Module):
     Args:
         config: sizes and loss constants.
         action_dim: ``A``, the (one-hot for discrete) action size.
-        precision: ``fp32`` or ``bf16`` (autocast of encoder and decoder).
+        precision: ``auto``, ``fp32`` or ``bf16`` (autocast of encoder and decoder; ``auto``
+            is resolved for the device the model runs on, :mod:`founder_gym.common.precision`).
     """
 
-    def __init__(self, config: WorldModelConfig, action_dim: int, precision: str = "fp32") -> None:
+    def __init__(self, config: WorldModelConfig, action_dim: int, precision: str = "auto") -> None:
         super().__init__()
         if action_dim < 1:
             raise ValueError(f"action_dim must be >= 1, got {action_dim}")
         self.config = config
         self.action_dim = action_dim
-        self.precision = precision
+        self.precision = check_precision(precision)
+        self.recompute = False  # see TrainConfig.recompute
         self.encoder = Encoder(config)
         self.rssm = RSSM(config, action_dim, self.encoder.out_size)
         self.decoder = Decoder(config)
         self.cont = mlp(config.feat_size, config.units, config.mlp_layers, 1)
 
     def _autocast(self) -> contextlib.AbstractContextManager:
-        if self.precision == "bf16":
-            device = next(self.parameters()).device.type
-            return torch.autocast(device, dtype=torch.bfloat16)
-        return contextlib.nullcontext()
+        return autocast(self.precision, next(self.parameters()).device)
 
     def set_channels_last(self, enabled: bool) -> None:
         """Run the convolutions in channels-last memory format."""
@@ -61,7 +62,14 @@ class WorldModel(nn.Module):
         """uint8 ``(B, T, S, S, 3)`` -> float32 ``(B, T, E)``."""
         self._check_images(images)
         with self._autocast():
-            return self.encoder(images).float()
+            return self._maybe_recompute(self.encoder, images).float()
+
+    def _maybe_recompute(self, module: nn.Module, x: torch.Tensor) -> torch.Tensor:
+        """``module(x)``; in training with :attr:`recompute`, without keeping its activations
+        (they are recomputed in the backward pass)."""
+        if self.recompute and self.training and torch.is_grad_enabled():
+            return checkpoint(module, x, use_reentrant=False)
+        return module(x)
 
     def observe(
         self,
@@ -109,7 +117,7 @@ class WorldModel(nn.Module):
     def decode(self, states: State) -> torch.Tensor:
         """Image means in model pixels ``[-0.5, 0.5]``, ``(*L, S, S, 3)``, of states ``(*L)``."""
         with self._autocast():
-            return self.decoder(states.feat).float()
+            return self._maybe_recompute(self.decoder, states.feat).float()
 
     def loss(
         self, batch: dict[str, torch.Tensor]

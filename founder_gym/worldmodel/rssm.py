@@ -137,9 +137,12 @@ class RSSM(nn.Module):
         a sample drawn with ``generator`` (the global RNG when None) or, without ``sample``,
         the mode; straight-through gradients either way."""
         probs = logits.exp()
-        if sample:
-            flat = probs.reshape(-1, probs.shape[-1])
-            index = torch.multinomial(flat, 1, generator=generator).reshape(probs.shape[:-1])
+        if sample:  # inverse CDF: one uniform per variable (multinomial draws one per class)
+            u = torch.rand(
+                probs.shape[:-1], device=probs.device, dtype=probs.dtype, generator=generator
+            )
+            below = probs.detach().cumsum(-1) < u.unsqueeze(-1)
+            index = below.sum(-1).clamp(max=probs.shape[-1] - 1)
         else:
             index = probs.argmax(-1)
         onehot = F.one_hot(index, probs.shape[-1]).to(probs.dtype)
@@ -196,16 +199,42 @@ class RSSM(nn.Module):
     ) -> tuple[State, State]:
         """Scan the posterior over ``(B, T, E)`` embeddings, ``(B, T, A)`` actions (``a_{t-1}``
         at ``t``) and ``(B, T)`` ``is_first``, sampling with ``generator`` (the global RNG when
-        None). Returns (posterior, prior) states ``(B, T)``."""
-        state = start if start is not None else self.initial(embed.shape[0], embed.device)
-        posts, priors = [], []
-        for t in range(embed.shape[1]):
-            state, prior = self.obs_step(
-                state, actions[:, t], embed[:, t], is_first[:, t], sample, generator
-            )
-            posts.append(state)
-            priors.append(prior)
-        return State.stack(posts), State.stack(priors)
+        None). Returns (posterior, prior) states ``(B, T)``.
+
+        The same computation as :meth:`obs_step` at every ``t``, with what does not depend on
+        the recurrence taken out of the loop and batched over ``B * T``: the action and
+        embedding halves of the first layers (``img_in``, ``post_out``; a Linear over a
+        concatenation is the sum of Linears over its parts) and the whole prior head, whose
+        logits only the KL needs (its samples are drawn after the scan, in one call).
+        """
+        c = self.config
+        batch, steps = embed.shape[:2]
+        state = start if start is not None else self.initial(batch, embed.device)
+        keep = (~is_first).float().unsqueeze(-1)  # (B, T, 1); the initial state is zeros
+        img_w = self.img_in[0].weight  # (hidden, stoch_size + A)
+        post_w = self.post_out[0].weight  # (hidden, deter + E)
+        act_part = F.linear(actions * keep, img_w[:, c.stoch_size :])  # (B, T, hidden)
+        embed_part = F.linear(embed, post_w[:, c.deter :])  # (B, T, hidden)
+        img_stoch_w = img_w[:, : c.stoch_size].contiguous()  # sliced once, not every step
+        post_deter_w = post_w[:, : c.deter].contiguous()
+        img_rest, post_rest = self.img_in[1:], self.post_out[1:]
+        deter, stoch = state.deter, state.stoch
+        deters, stochs, logits_list = [], [], []
+        for t in range(steps):
+            k = keep[:, t]
+            deter, stoch = deter * k, stoch * k
+            x = img_rest(F.linear(stoch, img_stoch_w) + act_part[:, t])
+            deter = self.gru(x, deter)
+            logits = self._logits(post_rest(F.linear(deter, post_deter_w) + embed_part[:, t]))
+            stoch = self._sample(logits, sample, generator)
+            deters.append(deter)
+            stochs.append(stoch)
+            logits_list.append(logits)
+        deter_all = torch.stack(deters, 1)
+        post = State(deter_all, torch.stack(stochs, 1), torch.stack(logits_list, 1))
+        prior_logits = self._logits(self.prior_out(deter_all))
+        prior = State(deter_all, self._sample(prior_logits, sample, generator), prior_logits)
+        return post, prior
 
     def imagine_actions(
         self,

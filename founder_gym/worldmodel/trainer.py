@@ -17,7 +17,9 @@ from typing import Any
 import numpy as np
 import torch
 
+from founder_gym.common import distributed
 from founder_gym.common.health import warn_if_unhealthy, world_model_health
+from founder_gym.common.precision import resolve as resolve_precision
 from founder_gym.common.training_loop import (
     LoopSettings,
     TrainingLoop,
@@ -144,10 +146,20 @@ def train_world_model(
     if total_steps < 1:
         raise ValueError(f"steps must be >= 1, got {total_steps}")
 
+    distributed.barrier()  # every rank has checked the folder before rank 0 writes to it
+    choice = resolve_precision(train_config.precision, device)
+    rows = distributed.shard(train_config.batch_size)
+    distributed.announce(
+        f"world model {run.name}",
+        distributed.describe(
+            choice.describe(), device, f"{train_config.batch_size}x{train_config.seq_len}"
+        ),
+    )
     torch.manual_seed(train_config.seed)
-    model = WorldModel(model_config, data.action_dim, train_config.precision).to(device)
+    model = WorldModel(model_config, data.action_dim, choice.precision).to(device)
     if train_config.channels_last:
         model.set_channels_last(True)
+    model.recompute = train_config.recompute
     optimizer = torch.optim.Adam(model.parameters(), lr=train_config.lr, eps=train_config.eps)
     settings = LoopSettings(
         total_steps,
@@ -177,6 +189,7 @@ def train_world_model(
         prefetch=train_config.prefetch,
         start_batch=step,
         episodes=train_eps,
+        shard=rows,
     )
 
     def step_fn(index: int) -> dict[str, torch.Tensor]:
@@ -189,6 +202,8 @@ def train_world_model(
         return {**metrics, "total": total.detach(), "grad_norm": norm}
 
     def on_step(index: int) -> None:
+        if not distributed.is_main():
+            return
         if train_config.video_every and index % train_config.video_every == 0:
             _write_video(model, data, eval_eps, train_config, run, index)
 
@@ -198,7 +213,7 @@ def train_world_model(
         sampler.close()
     step, last = result.step, result.last
     quality = None
-    if evaluate_at_end and step > start_step:
+    if evaluate_at_end and step > start_step and distributed.is_main():
         model.eval()
         _write_video(model, data, eval_eps, train_config, run, step)
         quality = evaluate(

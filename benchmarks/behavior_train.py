@@ -1,0 +1,126 @@
+"""Behaviour-learning speed: ms per actor-critic update in imagination.
+
+Times :meth:`ImaginationLearner.train_step` (imagination rollout, the temporal-distance
+reward over the horizon, lambda-returns, actor and critic updates) on random start states of
+the `small` world model and distance predictor, for the small preset's 64 start states x 16
+steps and for 512 x 15. Each setting runs in its own subprocess with one torch thread per
+core given (``--threads``). Run it against another checkout to compare before and after on
+the same machine:
+
+    python benchmarks/behavior_train.py
+    PYTHONPATH=/tmp/before python benchmarks/behavior_train.py --label before
+
+The table says which CPU it ran on (``lscpu``'s model name and whether it has AMX /
+AVX-512 BF16).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+SETTINGS = ((64, 16), (512, 15))
+
+
+def cpu_line() -> str:
+    """``lscpu``'s model name and its bf16-relevant flags."""
+    try:
+        text = subprocess.run(["lscpu"], capture_output=True, text=True, check=True).stdout
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown CPU"
+    model = next(
+        (ln.split(":", 1)[1].strip() for ln in text.splitlines() if "Model name" in ln), "?"
+    )
+    flags = next((ln for ln in text.splitlines() if ln.startswith("Flags")), "")
+    has = [f for f in ("amx_bf16", "avx512_bf16", "avx512f", "avx2") if f" {f}" in flags]
+    return f"{model} ({', '.join(has) or 'no avx2'})"
+
+
+def measure(batch: int, horizon: int, steps: int, threads: int) -> dict:
+    """Median seconds per update of one setting, in this process."""
+    from dataclasses import replace
+
+    import torch
+
+    from founder_gym.behavior.config import preset as behavior_preset
+    from founder_gym.behavior.learner import (
+        ImaginationLearner,
+        freeze,
+        start_states,
+        temporal_distance_reward,
+    )
+    from founder_gym.grounding.config import preset as grounding_preset
+    from founder_gym.grounding.distance import TemporalDistance
+    from founder_gym.worldmodel import WorldModel
+    from founder_gym.worldmodel import preset as wm_preset
+
+    torch.set_num_threads(threads)
+    torch.manual_seed(0)
+    wm_config = wm_preset("small").model
+    wm = freeze(WorldModel(wm_config, 6, "fp32"))
+    feat = wm_config.feat_size
+    distance = freeze(TemporalDistance(feat, grounding_preset("small").distance))
+    config = replace(behavior_preset("small"), batch_size=batch, horizon=horizon)
+    learner = ImaginationLearner(feat, 6, False, config)
+    deter = torch.randn(batch, wm_config.deter)
+    probs = torch.softmax(torch.randn(batch, wm_config.stoch, wm_config.classes), -1)
+    goal = torch.randn(batch, feat)
+    reward = temporal_distance_reward(distance)
+    times = []
+    for _ in range(steps + 1):  # the first is a warm-up
+        start = time.perf_counter()
+        learner.train_step(wm, start_states(deter, probs), goal, reward)
+        times.append(time.perf_counter() - start)
+    times = sorted(times[1:])
+    return {"batch": batch, "horizon": horizon, "seconds": times[len(times) // 2]}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--steps", type=int, default=10, help="timed updates per setting")
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--label", default="this checkout")
+    parser.add_argument("--json", help="also write the rows here")
+    parser.add_argument("--child", help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.child:
+        batch, horizon = (int(x) for x in args.child.split("x"))
+        print(json.dumps(measure(batch, horizon, args.steps, args.threads)))
+        return
+    import founder_gym
+
+    rows = []
+    for batch, horizon in SETTINGS:
+        out = subprocess.run(
+            [
+                sys.executable,
+                __file__,
+                "--child",
+                f"{batch}x{horizon}",
+                "--steps",
+                str(args.steps),
+                "--threads",
+                str(args.threads),
+            ],
+            capture_output=True,
+            text=True,
+            check=True,
+        )
+        rows.append(json.loads(out.stdout.strip().splitlines()[-1]))
+    print(
+        f"CPU: {cpu_line()}; torch threads {args.threads}; package {Path(founder_gym.__file__).parent}"
+    )
+    print("| code | start states x horizon | ms per update |")
+    print("|---|---|---|")
+    for r in rows:
+        print(f"| {args.label} | {r['batch']} x {r['horizon']} | {1000 * r['seconds']:.0f} |")
+    if args.json:
+        Path(args.json).write_text(json.dumps({"label": args.label, "rows": rows}, indent=2))
+
+
+if __name__ == "__main__":
+    main()
