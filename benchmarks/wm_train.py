@@ -15,8 +15,8 @@ orders of magnitude slower, so by default bf16 is timed for the tiny preset only
 Sizes: the world-model presets (``tiny``, ``small``, ``paper``) and ``s``, DreamerV3's S
 size (CNN depth 32, 512 wide, batch 16x64). ``--recompute`` adds rows with the conv
 activations recomputed in the backward pass (``TrainConfig.recompute``). Peak RSS is
-``/usr/bin/time -v``'s maximum resident set size of the child process that trains (where
-``/usr/bin/time`` exists; else the child's own ``ru_maxrss``). The table's header says which
+``/usr/bin/time -v``'s maximum resident set size of a child process that runs two training
+steps and nothing else (where ``/usr/bin/time`` exists; else that child's ``ru_maxrss``). The table's header says which
 CPU it ran on.
 """
 
@@ -111,6 +111,23 @@ def sized(name: str):
     return replace(p, model=replace(p.model, **model_overrides))
 
 
+def train_only(name: str, precision: str, channels_last: bool, recompute: bool) -> None:
+    """Two training steps and nothing else: the process whose peak RSS is reported."""
+    p = sized(name)
+    torch.manual_seed(0)
+    model = WorldModel(p.model, 6, precision)
+    model.set_channels_last(channels_last)
+    model.recompute = recompute
+    opt = torch.optim.Adam(model.parameters(), lr=p.train.lr, eps=p.train.eps)
+    batch = _batch(p.model, p.train, 6)
+    for _ in range(2):
+        loss, _, _ = model.loss(batch)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+    print(json.dumps({"peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+
+
 def measure(name: str, precision: str, steps: int, channels_last: bool, recompute: bool) -> dict:
     """Time one preset/precision in this process."""
     from torch.utils.flop_counter import FlopCounterMode
@@ -190,7 +207,12 @@ def main() -> None:
     )
     parser.add_argument("--steps", type=int, default=5)
     parser.add_argument("--child", help=argparse.SUPPRESS)
+    parser.add_argument("--child-rss", help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.child_rss:
+        name, precision, cl, rc = args.child_rss.split(":")
+        train_only(name, precision, cl == "1", rc == "1")
+        return
     if args.child:
         name, precision, cl, rc = args.child.split(":")
         print(json.dumps(measure(name, precision, args.steps, cl == "1", rc == "1")))
@@ -214,21 +236,19 @@ def main() -> None:
         for rc in recomputes
     ]
     for name, precision, cl, rc in runs:
-        command = [
-            sys.executable,
-            __file__,
-            "--child",
-            f"{name}:{precision}:{cl}:{rc}",
-            "--steps",
-            str(args.steps),
-        ]
+        key = f"{name}:{precision}:{cl}:{rc}"
+        command = [sys.executable, __file__, "--child", key, "--steps", str(args.steps)]
+        done = subprocess.run(command, capture_output=True, text=True, check=True)
+        r = json.loads(done.stdout.strip().splitlines()[-1])
+        # Peak RSS of a process that only trains (the timing child also counts FLOPs and
+        # times the parts, which hold more memory than training does).
+        command = [sys.executable, __file__, "--child-rss", key]
         timed = Path(TIME_BIN).exists()
         if timed:
             command = [TIME_BIN, "-v", *command]
         done = subprocess.run(command, capture_output=True, text=True, check=True)
-        r = json.loads(done.stdout.strip().splitlines()[-1])
-        if timed:
-            r["peak_rss_mb"] = max_rss_mb(done.stderr, r["peak_rss_mb"])
+        own = json.loads(done.stdout.strip().splitlines()[-1])["peak_rss_mb"]
+        r["peak_rss_mb"] = max_rss_mb(done.stderr, own) if timed else own
         ref = max(peak[f"matmul_{precision}"], peak[f"conv_{precision}"])
         parts = r["parts_ms"]
         print(

@@ -23,6 +23,7 @@ from founder_gym.worldmodel.rssm import RSSM, State
 
 Policy = Callable[[State], torch.Tensor]
 LOSS_TERMS = ("image", "kl_loss", "cont")
+RECOMPUTE_PIECES = 4  # batch pieces of the recomputed encoder and decoder (TrainConfig.recompute)
 
 
 class WorldModel(nn.Module):
@@ -68,7 +69,10 @@ class WorldModel(nn.Module):
         """``module(x)``; in training with :attr:`recompute`, without keeping its activations
         (they are recomputed in the backward pass)."""
         if self.recompute and self.training and torch.is_grad_enabled():
-            return checkpoint(module, x, use_reentrant=False)
+            # In pieces along the batch: the backward pass recomputes and frees one piece's
+            # activations (and conv workspace) at a time.
+            pieces = x.tensor_split(min(RECOMPUTE_PIECES, len(x)))
+            return torch.cat([checkpoint(module, p, use_reentrant=False) for p in pieces], 0)
         return module(x)
 
     def observe(
