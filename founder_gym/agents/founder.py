@@ -336,8 +336,7 @@ class Founder:
     def _summarize_health(self) -> None:
         """Every stage's health in one screen (:mod:`founder_gym.eval.doctor`): logged, and
         printed when ``progress`` is on."""
-        import logging
-
+        from founder_gym.common import distributed
         from founder_gym.common.health import format_health
         from founder_gym.eval.doctor import run_health
 
@@ -345,7 +344,7 @@ class Founder:
             return
         table = f"stage health of {self.run}\n{format_health(run_health(self.run))}"
         logging.getLogger("founder_gym").info("%s", table)
-        if self.progress:
+        if self.progress and distributed.is_main():  # one copy under torchrun
             print(table)
 
     def _set_parts(self, parts: FounderParts) -> None:

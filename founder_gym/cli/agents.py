@@ -36,7 +36,13 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--preset", default="small", help="tiny, small (default) or paper")
     p.add_argument("--reward", default="temporal_distance", choices=tuple(METHODS))
-    p.add_argument("--run", help="stage directory (default runs/founder/{domain}-{preset})")
+    p.add_argument(
+        "--run",
+        "--run-dir",
+        dest="run",
+        help="stage directory (default runs/founder/{domain}-{preset}); under torchrun write "
+        "--run-dir (torchrun takes --run for its own --run-path)",
+    )
     p.add_argument("--steps", type=int, help="behaviour gradient steps (default: the preset's)")
     p.add_argument("--seed", type=int, default=0, help="seed of the behaviour stage")
     p.add_argument(
