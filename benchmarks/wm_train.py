@@ -111,15 +111,20 @@ def sized(name: str):
     return replace(p, model=replace(p.model, **model_overrides))
 
 
-def train_only(name: str, precision: str, channels_last: bool, recompute: bool) -> None:
-    """Two training steps and nothing else: the process whose peak RSS is reported."""
+def _setup(name: str, precision: str, channels_last: bool, recompute: bool):
+    """The preset, a fresh model, its Adam and a fixed batch of one benchmark row."""
     p = sized(name)
     torch.manual_seed(0)
     model = WorldModel(p.model, 6, precision)
     model.set_channels_last(channels_last)
     model.recompute = recompute
     opt = torch.optim.Adam(model.parameters(), lr=p.train.lr, eps=p.train.eps)
-    batch = _batch(p.model, p.train, 6)
+    return p, model, opt, _batch(p.model, p.train, 6)
+
+
+def train_only(name: str, precision: str, channels_last: bool, recompute: bool) -> None:
+    """Two training steps and nothing else: the process whose peak RSS is reported."""
+    _, model, opt, batch = _setup(name, precision, channels_last, recompute)
     for _ in range(2):
         loss, _, _ = model.loss(batch)
         opt.zero_grad(set_to_none=True)
@@ -132,13 +137,7 @@ def measure(name: str, precision: str, steps: int, channels_last: bool, recomput
     """Time one preset/precision in this process."""
     from torch.utils.flop_counter import FlopCounterMode
 
-    p = sized(name)
-    torch.manual_seed(0)
-    model = WorldModel(p.model, 6, precision)
-    model.set_channels_last(channels_last)
-    model.recompute = recompute
-    opt = torch.optim.Adam(model.parameters(), lr=p.train.lr, eps=p.train.eps)
-    batch = _batch(p.model, p.train, 6)
+    p, model, opt, batch = _setup(name, precision, channels_last, recompute)
 
     def step() -> None:
         loss, _, _ = model.loss(batch)

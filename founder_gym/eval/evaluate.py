@@ -81,6 +81,19 @@ def observation_adapter(policy: Any, space: gym.spaces.Dict) -> Callable[[Any], 
     )
 
 
+def episode_prompts(
+    prompt: Prompt | Sequence[Prompt] | None, n_episodes: int
+) -> list[Prompt | None]:
+    """One prompt (or ``None``) per episode: ``prompt`` repeated, or a list of exactly
+    ``n_episodes`` (else ``ValueError``)."""
+    if prompt is None or isinstance(prompt, str | np.ndarray):
+        return [prompt] * n_episodes
+    prompts = list(prompt)
+    if len(prompts) != n_episodes:
+        raise ValueError(f"{len(prompts)} prompts for n_episodes={n_episodes}")
+    return prompts
+
+
 def evaluate(
     policy: Any,
     env_id: str,
@@ -131,13 +144,7 @@ def evaluate(
     spec = get_task(env_id)
     env_id = f"founder/{spec.name}-v0"
     kwargs = dict(env_kwargs or {})
-    prompts: list[Prompt | None]
-    if prompt is None or isinstance(prompt, str | np.ndarray):
-        prompts = [prompt] * n_episodes
-    else:
-        prompts = list(prompt)
-        if len(prompts) != n_episodes:
-            raise ValueError(f"{len(prompts)} prompts for n_episodes={n_episodes}")
+    prompts = episode_prompts(prompt, n_episodes)
     envs = gym.vector.SyncVectorEnv([_env_factory(env_id, kwargs, p) for p in prompts])
     if observation_fn is None:
         observation_fn = observation_adapter(policy, envs.single_observation_space)

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from founder_gym.common.ray_cluster import ray_session
-from founder_gym.eval.evaluate import Prompt, evaluate
+from founder_gym.eval.evaluate import Prompt, episode_prompts, evaluate
 
 WORKER_TORCH_THREADS = 1  # one intra-op thread per task: K tasks on K cores
 PER_EPISODE = ("returns", "normalized", "success", "final_state", "prompt")
@@ -105,12 +105,7 @@ def evaluate_on_ray(
     """
     if n_episodes < 1:
         raise ValueError(f"n_episodes must be >= 1, got {n_episodes}")
-    if prompt is None or isinstance(prompt, str | np.ndarray):
-        prompts: list[Prompt | None] = [prompt] * n_episodes
-    else:
-        prompts = list(prompt)
-        if len(prompts) != n_episodes:
-            raise ValueError(f"{len(prompts)} prompts for n_episodes={n_episodes}")
+    prompts = episode_prompts(prompt, n_episodes)
     kwargs = {
         "deterministic": deterministic,
         "env_kwargs": env_kwargs,
