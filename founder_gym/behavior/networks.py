@@ -16,7 +16,7 @@ from torch import nn
 from founder_gym.behavior.config import BehaviorConfig
 from founder_gym.common import distributed
 from founder_gym.common.distributions import TwoHot
-from founder_gym.worldmodel.networks import mlp
+from founder_gym.worldmodel.networks import goal_projection, mlp, split_forward
 
 
 class Actor(nn.Module):
@@ -122,20 +122,6 @@ class Critic(nn.Module):
     def logits_split(self, feat: torch.Tensor, goal_part: torch.Tensor) -> torch.Tensor:
         """``logits(concat(feat, goal))`` for ``(N, L, F)`` features of one goal per row."""
         return split_forward(self.net, feat, goal_part[:, None])
-
-
-def goal_projection(net: nn.Sequential, goal: torch.Tensor) -> torch.Tensor:
-    """``goal @ W_goal.T``: the goal columns (the last ``G``) of ``net``'s first Linear."""
-    weight = net[0].weight
-    return F.linear(goal, weight[:, weight.shape[1] - goal.shape[-1] :])
-
-
-def split_forward(net: nn.Sequential, feat: torch.Tensor, goal_part: torch.Tensor) -> torch.Tensor:
-    """``net(concat(feat, goal))`` given :func:`goal_projection` of the goal (broadcast
-    against ``feat``'s leading dimensions): the goal's share of the first layer is computed
-    once per goal instead of once per state."""
-    weight = net[0].weight
-    return net[1:](F.linear(feat, weight[:, : feat.shape[-1]]) + goal_part)
 
 
 def lambda_returns(

@@ -10,19 +10,12 @@ from __future__ import annotations
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 from torch import nn
 
 from founder_gym.common.distributions import TwoHot
 from founder_gym.grounding.config import DistanceConfig
 from founder_gym.grounding.states import EncodedStates
-from founder_gym.worldmodel.networks import mlp
-
-
-def _rows_linear(x: torch.Tensor, weight: torch.Tensor) -> torch.Tensor:
-    """``x @ weight.T`` for ``x`` of any leading shape, as one 2-D matrix product."""
-    flat = x.reshape(-1, x.shape[-1])
-    return F.linear(flat, weight).reshape(*x.shape[:-1], weight.shape[0])
+from founder_gym.worldmodel.networks import goal_projection, mlp, split_forward
 
 
 class TemporalDistance(nn.Module):
@@ -47,12 +40,7 @@ class TemporalDistance(nn.Module):
                 f"distance inputs must have {self.feat_size} features, got "
                 f"{state.shape[-1]} and {goal.shape[-1]}"
             )
-        first = self.net[0]
-        w_state, w_goal = first.weight.split(self.feat_size, dim=1)
-        # F.linear over rows: a strided 3-D operand against a sliced weight would make
-        # matmul expand the weight per batch row and run a bmm (measured 10x slower).
-        x = _rows_linear(state, w_state) + _rows_linear(goal, w_goal)
-        return self.net[1:](x)
+        return split_forward(self.net, state, goal_projection(self.net, goal))
 
     def forward(self, state: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
         """Predicted normalised distance ``(...)`` in ``[0, 1]``."""

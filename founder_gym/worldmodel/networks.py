@@ -8,6 +8,7 @@ flattened for the convolutions and restored after.
 from __future__ import annotations
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 from founder_gym.worldmodel.config import WorldModelConfig
@@ -33,6 +34,28 @@ def mlp(inp: int, units: int, layers: int, out: int) -> nn.Sequential:
         size = units
     parts.append(nn.Linear(size, out))
     return nn.Sequential(*parts)
+
+
+def rows_linear(x: torch.Tensor, weight: torch.Tensor) -> torch.Tensor:
+    """``x @ weight.T`` for ``x`` of any leading shape, as one 2-D matrix product (a strided
+    3-D operand against a sliced weight would make ``matmul`` expand the weight per batch row
+    and run a bmm: measured 10x slower)."""
+    flat = x.reshape(-1, x.shape[-1])
+    return F.linear(flat, weight).reshape(*x.shape[:-1], weight.shape[0])
+
+
+def goal_projection(net: nn.Sequential, goal: torch.Tensor) -> torch.Tensor:
+    """``goal @ W_goal.T``: the goal columns (the last ``G``) of ``net``'s first Linear."""
+    weight = net[0].weight
+    return rows_linear(goal, weight[:, weight.shape[1] - goal.shape[-1] :])
+
+
+def split_forward(net: nn.Sequential, feat: torch.Tensor, goal_part: torch.Tensor) -> torch.Tensor:
+    """``net(concat(feat, goal))`` given :func:`goal_projection` of the goal (broadcast
+    against ``feat``'s leading dimensions): the goal's share of the first layer is computed
+    once per goal instead of once per state."""
+    weight = net[0].weight
+    return net[1:](rows_linear(feat, weight[:, : feat.shape[-1]]) + goal_part)
 
 
 def _padding(kernel: int) -> int:
