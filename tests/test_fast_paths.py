@@ -4,6 +4,9 @@ activations, and the goal-split first layers of the actor, critic and distance p
 
 from __future__ import annotations
 
+from dataclasses import replace
+
+import pytest
 import torch
 
 from founder_gym.behavior.config import preset as behavior_preset
@@ -11,12 +14,15 @@ from founder_gym.behavior.networks import Actor, Critic
 from founder_gym.grounding.config import DistanceConfig
 from founder_gym.grounding.distance import TemporalDistance
 from founder_gym.worldmodel import WorldModel, preset
+from founder_gym.worldmodel.config import POSTERIORS
 from founder_gym.worldmodel.rssm import State
 
 
-def test_observe_equals_the_step_by_step_posterior():
+@pytest.mark.parametrize("posterior", POSTERIORS)
+def test_observe_equals_the_step_by_step_posterior(posterior):
     torch.manual_seed(0)
-    model = WorldModel(preset("tiny", image_size=32).model, 3, "fp32")
+    config = replace(preset("tiny", image_size=32).model, posterior=posterior)
+    model = WorldModel(config, 3, "fp32")
     rssm = model.rssm
     batch, steps = 3, 7
     embed = torch.randn(batch, steps, model.encoder.out_size)

@@ -275,14 +275,39 @@ def test_one_evaluation_for_founder_and_random(trained, tmp_path):
         founder_gym.evaluate(agent, env_id, n_episodes=0)
 
 
-def test_genrl_tempd_baseline_runs_on_the_same_pretraining(trained):
+def test_genrl_tempd_trains_on_genrls_own_world_model(trained):
+    """GenRL's family gets its own world model in the run (observation-only posterior), with
+    its connector and stochastic-state distance on it; FOUNDER's world model is untouched."""
+    from founder_gym.worldmodel.checkpoint import read_run_config
+
     agent, data, root = trained
+    founder_wm = read_run_config(root / "run" / "wm")
     baseline = _baseline(agent, root, "genrl_tempd")
     baseline.learn(data, corner_video())
-    grounding = root / "run" / "wm" / "grounding"
-    assert (grounding / f"connector-{agent.vlm_identity}").is_dir()
-    assert (grounding / "distance-stoch").is_dir()
+    own = root / "run" / "wm-genrl"
+    assert read_run_config(own)["model"]["posterior"] == "observation"
+    assert founder_wm["model"]["posterior"] == "history"
+    assert read_run_config(root / "run" / "wm") == founder_wm
+    assert (own / "grounding" / f"connector-{agent.vlm_identity}").is_dir()
+    assert (own / "grounding" / "distance-stoch").is_dir()
+    assert not (own / "grounding" / "distance").exists()  # TempD needs only its own
+    assert baseline.parts.wm.config.posterior == "observation"
     assert final_distance(baseline) < 0.8 * final_distance(None)
+
+
+@pytest.mark.parametrize("reward", ["genrl", "genrl_founder_wm"])
+def test_genrl_on_its_own_and_on_founders_world_model(trained, reward, tmp_path):
+    """GenRL (on the world model trained by the test above, or trained here) and the
+    ablation on FOUNDER's world model, each with its own connector; both beat random."""
+    agent, data, root = trained
+    baseline = _baseline(agent, root, reward)
+    baseline.learn(data, get_task(TASK).prompt)
+    wm = "wm" if reward == "genrl_founder_wm" else "wm-genrl"
+    assert (root / "run" / wm / "grounding" / f"connector-{agent.vlm_identity}").is_dir()
+    assert baseline.wm_run.root == root / "run" / wm
+    assert final_distance(baseline) < 0.8 * final_distance(None)
+    loaded = Founder.load(baseline.save(tmp_path / reward), progress=False)
+    assert loaded.parts.wm.config.posterior == baseline.parts.wm.config.posterior
 
 
 def test_offline_td3_baseline_trains_from_the_dataset_and_reloads(trained, tmp_path):

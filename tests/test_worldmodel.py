@@ -68,6 +68,34 @@ def test_shapes_of_observe_imagine_decode(toy):
     assert total.ndim == 0 and {"image", "kl", "cont", "image_mse"} <= set(metrics)
 
 
+@pytest.mark.parametrize("posterior", ["history", "observation"])
+def test_only_genrls_posterior_ignores_h(posterior):
+    """GenRL's world model: its posterior q(s_t | embed(o_t)) does not change when h does
+    (FOUNDER's, q(s_t | h_t, embed(o_t)), does); the prior still follows h either way."""
+    from dataclasses import replace
+
+    from founder_gym.worldmodel.rssm import State
+
+    torch.manual_seed(0)
+    config = replace(tiny()[0], posterior=posterior)
+    rssm = WorldModel(config, action_dim=2).rssm
+    embed, action = torch.randn(4, rssm.post_out[0].in_features), torch.randn(4, 2)
+    if posterior == "history":
+        embed = embed[:, config.deter :]
+    first = torch.zeros(4, dtype=torch.bool)
+    base = rssm.initial(4)
+    prev = State(torch.randn(4, config.deter), base.stoch, base.logits)
+    moved = State(prev.deter + 3 * torch.randn_like(prev.deter), prev.stoch, prev.logits)
+    post_a, prior_a = rssm.obs_step(prev, action, embed, first, sample=False)
+    post_b, prior_b = rssm.obs_step(moved, action, embed, first, sample=False)
+    assert not torch.allclose(post_a.deter, post_b.deter)
+    assert not torch.allclose(prior_a.logits, prior_b.logits)
+    same = torch.allclose(post_a.logits, post_b.logits)
+    assert same == (posterior == "observation")
+    with pytest.raises(ValueError, match="posterior must be one of"):
+        replace(config, posterior="frame")
+
+
 def test_is_first_resets_the_state(toy):
     model_config, _ = tiny()
     model = WorldModel(model_config, action_dim=2)

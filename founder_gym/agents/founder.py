@@ -45,7 +45,7 @@ from founder_gym.agents.stages import (
 from founder_gym.agents.stages import preset as stage_preset
 from founder_gym.agents.vlm_record import load_checked_vlm, vlm_record
 from founder_gym.behavior.policy import GoalPolicy, PolicyState
-from founder_gym.common.run_layout import RunLayout
+from founder_gym.common.run_layout import RunLayout, WorldModelRun
 from founder_gym.data.dataset import OfflineDataset
 from founder_gym.data.storage import DatasetError
 from founder_gym.methods import check_method, get_method
@@ -60,12 +60,9 @@ class Founder:
         vlm: a VLM name for :func:`founder_gym.vlm.load_vlm` or a loaded VLM.
         preset: ``tiny``, ``small`` or ``paper`` (every stage's sizes).
         reward: a method of :data:`founder_gym.methods.METHODS`: ``temporal_distance``
-            (FOUNDER), ``cosine`` (FOUNDER w/o TempD) or
-            ``wm_clip`` (the WM-CLIP baseline: a reverse map to the VLM space, the prompt
-            embedding as the policy's goal), ``genrl`` (GenRL: a connector from the prompt
-            embedding to an 8-step target sequence of stochastic states, best-aligned
-            cosine reward) or ``genrl_tempd`` (GenRL with a temporal distance over
-            stochastic states in place of the cosine).
+            (FOUNDER), ``cosine`` (FOUNDER w/o TempD), ``wm_clip``, ``genrl`` or
+            ``genrl_tempd`` (GenRL's family trains on its own world model, whose posterior
+            sees the observation alone; see :mod:`founder_gym.methods`).
         run_dir: where stages are stored (default ``runs/founder/{domain}-{preset}``; a run
             holds the pretraining of one dataset: another dataset needs another run_dir).
         vlm_kwargs: passed to ``load_vlm`` (e.g. ``weights=...``).
@@ -123,6 +120,11 @@ class Founder:
         """The run directory (see :class:`~founder_gym.common.run_layout.RunLayout`)."""
         return self.layout.root
 
+    @property
+    def wm_run(self) -> WorldModelRun:
+        """The world model the reward method trains on (GenRL's family: its own)."""
+        return self.layout.world_model(self.method.world_model)
+
     # -- stages ---------------------------------------------------------------------------
     @property
     def vlm_identity(self) -> str:
@@ -167,11 +169,12 @@ class Founder:
         config = self.config(data.image_size)
         self.run.mkdir(parents=True, exist_ok=True)
         self._write_meta(data)
-        pretrain_world_model(self.layout, data, config, self.progress)
-        pretrain_grounding(self.layout, data, self.vlm, config, self.progress)
+        kind, shared = self.method.world_model, self.method.shared_stages
+        pretrain_world_model(self.layout, data, config, self.progress, kind)
+        pretrain_grounding(self.layout, data, self.vlm, config, self.progress, kind, shared)
         self.method.pretrain(
             PretrainContext(
-                self.layout.wm,
+                self.wm_run,
                 data,
                 self.vlm.identity,
                 config.mapping,
@@ -277,7 +280,7 @@ class Founder:
         from founder_gym.methods.base import GoalContext
         from founder_gym.worldmodel.checkpoint import load_world_model
 
-        wm_run = self.layout.wm
+        wm_run = self.wm_run
         wm = load_world_model(wm_run.root)
         states, dataset, _ = load_states(wm_run.root, self._dataset)
         mapping = load_mapping(wm_run.root, self.vlm.identity)

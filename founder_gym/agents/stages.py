@@ -12,7 +12,7 @@ import torch
 from founder_gym.behavior.config import BehaviorConfig, UniversalConfig
 from founder_gym.common import distributed
 from founder_gym.common.errors import CheckpointError
-from founder_gym.common.run_layout import RunLayout
+from founder_gym.common.run_layout import RunLayout, WorldModelRun
 from founder_gym.common.training_state import CONFIG_FILE, stage_done, stage_started
 from founder_gym.data.dataset import OfflineDataset
 from founder_gym.grounding.config import DistanceConfig, MappingConfig
@@ -84,13 +84,36 @@ def with_stage_steps(config: FounderConfig, stage_steps: dict[str, int]) -> Foun
     return replace(config, **changes)
 
 
+# The posterior of each world-model kind (run_layout.WORLD_MODEL_DIRS): FOUNDER's sees h_t,
+# GenRL's the observation alone; everything else is the preset's.
+POSTERIOR_OF_KIND = {"founder": "history", "genrl": "observation"}
+
+
+def world_model_config(config: FounderConfig, kind: str) -> WorldModelConfig:
+    """The world-model config of ``kind``: the preset's, with that kind's posterior.
+
+    Raises:
+        ValueError: an unknown kind.
+    """
+    from dataclasses import replace
+
+    if kind not in POSTERIOR_OF_KIND:
+        raise ValueError(f"unknown world-model kind {kind!r}; kinds: {sorted(POSTERIOR_OF_KIND)}")
+    return replace(config.wm, posterior=POSTERIOR_OF_KIND[kind])
+
+
 def pretrain_world_model(
-    layout: RunLayout, dataset: OfflineDataset, config: FounderConfig, progress: bool
+    layout: RunLayout,
+    dataset: OfflineDataset,
+    config: FounderConfig,
+    progress: bool,
+    kind: str = "founder",
 ) -> None:
-    """Train (or finish) the run's world model up to ``config.wm_train.steps``."""
+    """Train (or finish) the run's world model of ``kind`` up to ``config.wm_train.steps``."""
     from founder_gym.worldmodel.trainer import train_world_model
 
-    wm_dir = layout.wm.root
+    model = world_model_config(config, kind)
+    wm_dir = layout.world_model(kind).root
     steps = config.wm_train.steps
     if stage_done(wm_dir, steps):
         return
@@ -98,7 +121,7 @@ def pretrain_world_model(
     if started and not stage_started(wm_dir):
         raise CheckpointError(f"{wm_dir} holds a world-model run without a checkpoint; remove it")
     train_world_model(
-        dataset, wm_dir, config.wm, config.wm_train, resume=started, steps=steps, progress=progress
+        dataset, wm_dir, model, config.wm_train, resume=started, steps=steps, progress=progress
     )
 
 
@@ -108,19 +131,22 @@ def pretrain_grounding(
     vlm: VideoLanguageModel,
     config: FounderConfig,
     progress: bool,
+    kind: str = "founder",
+    stages: tuple[str, ...] = ("mapping", "distance"),
 ) -> None:
-    """The stages every method shares, each only if missing: encoding, clip embeddings,
-    aligner, mapping Q(z | e) and distance D (a reward method adds its own afterwards).
-    With data-parallel ranks, rank 0 alone encodes, embeds and fits the aligner (files the
-    others then read); all ranks train the mapping and the distance together."""
+    """The stages every method shares, each only if missing: encoding (by the world model
+    of ``kind``), clip embeddings, aligner, and of ``stages`` the mapping Q(z | e) and the
+    distance D (a reward method adds its own afterwards). With data-parallel ranks, rank 0
+    alone encodes, embeds and fits the aligner (files the others then read); all ranks
+    train the mapping and the distance together."""
     from founder_gym.grounding.train import train_distance, train_mapping
 
-    wm = layout.wm
+    wm = layout.world_model(kind)
     if distributed.is_main():
-        _encode_embed_align(layout, dataset, vlm, config, progress)
+        _encode_embed_align(layout, wm, dataset, vlm, config, progress)
     distributed.barrier()
     target = wm.mapping(vlm.identity)
-    if not stage_done(target, config.mapping.steps):
+    if "mapping" in stages and not stage_done(target, config.mapping.steps):
         train_mapping(
             wm.root,
             vlm.identity,
@@ -130,7 +156,7 @@ def pretrain_grounding(
             dataset=dataset,
         )
     target = wm.distance()
-    if not stage_done(target, config.distance.steps):
+    if "distance" in stages and not stage_done(target, config.distance.steps):
         train_distance(
             wm.root,
             config.distance,
@@ -142,6 +168,7 @@ def pretrain_grounding(
 
 def _encode_embed_align(
     layout: RunLayout,
+    wm: WorldModelRun,
     dataset: OfflineDataset,
     vlm: VideoLanguageModel,
     config: FounderConfig,
@@ -152,7 +179,7 @@ def _encode_embed_align(
     from founder_gym.vlm.embed import embed_dataset, load_embeddings
     from founder_gym.worldmodel.encode import encode_dataset
 
-    encode_dataset(layout.wm.root, dataset, progress=progress)
+    encode_dataset(wm.root, dataset, progress=progress)
     embed_dataset(dataset.root, vlm, progress=progress)
     aligner = layout.aligner(vlm.identity)
     if not aligner.exists():

@@ -4,6 +4,8 @@ A FOUNDER run ``RUN`` (:class:`RunLayout`)::
 
     RUN/founder.json                         domain, preset, VLM, dataset of the pretraining
     RUN/wm/                                  the world-model run (:class:`WorldModelRun`)
+    RUN/wm-genrl/                            GenRL's world model (observation-only posterior),
+                                             trained when a GenRL-family method is asked for
     RUN/aligner-{vlm}.safetensors            text -> video embedding aligner of a VLM
     RUN/aligner-{vlm}.diagnostic.json        its held-out text-to-clip cosine gain
     RUN/behavior/{reward}-{prompt}-seed{k}/  one policy per reward, prompt and seed
@@ -29,6 +31,9 @@ from pathlib import Path
 
 ENCODED_DIR = "encoded"
 GROUNDING_DIR = "grounding"
+# The world models a run can hold, by the kind a reward method asks for: FOUNDER's
+# (DreamerV3's h-conditioned posterior) and GenRL's (a posterior on the observation alone).
+WORLD_MODEL_DIRS = {"founder": "wm", "genrl": "wm-genrl"}
 
 
 @dataclass(frozen=True)
@@ -85,7 +90,24 @@ class RunLayout:
 
     @property
     def wm(self) -> WorldModelRun:
-        return WorldModelRun(self.root / "wm")
+        """FOUNDER's world model (the one every method but GenRL's family uses)."""
+        return self.world_model("founder")
+
+    def world_model(self, kind: str) -> WorldModelRun:
+        """The world model of ``kind`` (a key of :data:`WORLD_MODEL_DIRS`).
+
+        Raises:
+            ValueError: an unknown kind.
+        """
+        if kind not in WORLD_MODEL_DIRS:
+            raise ValueError(
+                f"unknown world-model kind {kind!r}; kinds: {sorted(WORLD_MODEL_DIRS)}"
+            )
+        return WorldModelRun(self.root / WORLD_MODEL_DIRS[kind])
+
+    def world_models(self) -> list[WorldModelRun]:
+        """The world models this run holds (the folders that exist)."""
+        return [self.world_model(k) for k in WORLD_MODEL_DIRS if self.world_model(k).root.is_dir()]
 
     def aligner(self, vlm_identity: str) -> Path:
         return self.root / f"aligner-{vlm_identity}.safetensors"

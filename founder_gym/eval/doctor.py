@@ -10,6 +10,7 @@ it is not trained. ``RUN`` is a FOUNDER run (``founder.json``) or a world-model 
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -116,7 +117,15 @@ def run_health(run: str | Path) -> list[StageHealth]:
         raise FileNotFoundError(f"{root}: no such run directory")
     layout = RunLayout(root)
     if layout.meta.is_file():
-        wm_rows = world_model_rows(layout.wm)
+        wm_rows = world_model_rows(layout.wm) if layout.wm.root.is_dir() else []
+        genrl = layout.world_model("genrl")
+        if genrl.root.is_dir():  # GenRL's own world model: its rows marked with its folder
+            wm_rows += [
+                replace(row, stage=f"{row.stage} [{genrl.root.name}]")
+                for row in world_model_rows(genrl)
+                if row.healthy is not None or not row.stage.startswith("distance")
+            ]
+        wm_rows = wm_rows or world_model_rows(layout.wm)
         return [wm_rows[0], *aligner_rows(layout), *wm_rows[1:], *behaviour_rows(layout)]
     if _is_world_model_run(root):
         return world_model_rows(WorldModelRun(root))

@@ -38,7 +38,7 @@ def pseudo_reward_fn(agent: Any) -> Callable[[Any], np.ndarray]:
         )
     parts = agent.parts
     context = GoalContext(
-        agent.layout.wm,
+        agent.wm_run,
         parts.wm,
         parts.mapping,
         parts.embedding,

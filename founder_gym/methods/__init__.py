@@ -31,6 +31,9 @@ METHODS: dict[str, MethodEntry] = {
     "wm_clip": MethodEntry("WM-CLIP", "founder_gym.methods.wm_clip:WMClipMethod"),
     "genrl": MethodEntry("GenRL", "founder_gym.methods.genrl:GenRLMethod"),
     "genrl_tempd": MethodEntry("GenRL-TempD", "founder_gym.methods.genrl:GenRLTempDMethod"),
+    "genrl_founder_wm": MethodEntry(
+        "GenRL (FOUNDER's WM)", "founder_gym.methods.genrl:GenRLFounderWMMethod"
+    ),
 }
 
 

@@ -94,11 +94,18 @@ class RewardMethod:
         title: its column in result tables.
         per_state: its reward is a function of one state and the goal (pseudo-reward traces
             and reward-consistency metrics are defined for it).
+        world_model: the world model it is trained on, a key of
+            :data:`~founder_gym.common.run_layout.WORLD_MODEL_DIRS` (``founder``: DreamerV3's
+            h-conditioned posterior; ``genrl``: GenRL's observation-only posterior).
+        shared_stages: which of the shared grounding stages (``mapping``, ``distance``) it
+            needs on its world model.
     """
 
     name: ClassVar[str]
     title: ClassVar[str]
     per_state: ClassVar[bool] = True
+    world_model: ClassVar[str] = "founder"
+    shared_stages: ClassVar[tuple[str, ...]] = ("mapping", "distance")
 
     def pretrain(self, ctx: PretrainContext) -> None:
         """Train the modules this method adds to the shared pretraining (default none)."""

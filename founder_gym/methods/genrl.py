@@ -1,8 +1,10 @@
-"""GenRL and GenRL-TempD: a connector from the prompt embedding to an 8-step target
-sequence of stochastic states (``WM/grounding/connector-{vlm}/``), rewarded by the
-best-aligned cosine to that sequence (GenRL) or by minus a temporal distance over
-stochastic states (GenRL-TempD, ``WM/grounding/distance-stoch/``). The policy is conditioned
-on the target's mean state.
+"""GenRL and GenRL-TempD, on GenRL's own world model (``RUN/wm-genrl/``: its posterior sees
+the observation embedding only, so a stochastic state holds one frame).
+
+A connector maps the prompt embedding to an 8-step target sequence of stochastic states
+(``WM/grounding/connector-{vlm}/``), rewarded by the best-aligned cosine to that sequence
+(GenRL) or by minus a temporal distance over stochastic states (GenRL-TempD,
+``WM/grounding/distance-stoch/``). The policy is conditioned on the target's mean state.
 """
 
 from __future__ import annotations
@@ -48,6 +50,8 @@ class GenRLMethod(RewardMethod):
     name = "genrl"
     title = "GenRL"
     per_state = False
+    world_model = "genrl"  # its own world model: a posterior on the observation alone
+    shared_stages = ("mapping",)  # no distance over full states (TempD trains its own)
     stoch_distance = False
 
     def pretrain(self, ctx: PretrainContext) -> None:
@@ -77,6 +81,15 @@ class GenRLMethod(RewardMethod):
         reward = genrl_reward(target, ctx.model.config.deter, distance)
         goal = target.mean(1)  # the policy is conditioned on the target's mean state
         return Objective(reward, goal, fixed_goal(goal), modules)
+
+
+class GenRLFounderWMMethod(GenRLMethod):
+    """GenRL on FOUNDER's world model (h-conditioned posterior): the ablation that tells the
+    world model's share of Table 1's gap from the reward's."""
+
+    name = "genrl_founder_wm"
+    title = "GenRL (FOUNDER's WM)"
+    world_model = "founder"
 
 
 class GenRLTempDMethod(GenRLMethod):

@@ -15,6 +15,9 @@ from founder_gym.common.precision import check_precision
 from founder_gym.common.presets import choose
 
 IMAGE_LOSSES = ("mse", "symlog")
+# What the posterior q(s_t | ...) sees: "history" (DreamerV3, FOUNDER: h_t and the image
+# embedding) or "observation" (GenRL: the image embedding alone, so s_t holds one frame).
+POSTERIORS = ("history", "observation")
 
 
 def _positive(name: str, value: float) -> None:
@@ -44,6 +47,9 @@ class WorldModelConfig:
         kl_rep: scale of the representation KL (trains the posterior).
         free_bits: KL (nats, summed over variables) below which neither KL term is trained.
         cont_scale: scale of the continue loss.
+        posterior: what the posterior sees: ``history`` (``q(s_t | h_t, embed(o_t))``,
+            DreamerV3 and FOUNDER) or ``observation`` (``q(s_t | embed(o_t))``, GenRL's: the
+            stochastic state holds the current frame only).
     """
 
     image_size: int = 64
@@ -62,8 +68,11 @@ class WorldModelConfig:
     kl_rep: float = 0.1
     free_bits: float = 1.0
     cont_scale: float = 1.0
+    posterior: str = "history"
 
     def __post_init__(self) -> None:
+        if self.posterior not in POSTERIORS:
+            raise ValueError(f"posterior must be one of {POSTERIORS}, got {self.posterior!r}")
         for name in ("image_size", "cnn_depth", "kernel", "deter", "hidden", "stoch", "classes"):
             _positive(name, getattr(self, name))
         _positive("units", self.units)

@@ -5,7 +5,8 @@ A state ``z_t = (h_t, s_t)``: ``h_t`` the deterministic GRU state ``(..., deter)
 
 - prior (dynamics) ``p(s_t | h_t)``, ``h_t = GRU(h_{t-1}, s_{t-1}, a_{t-1})``;
 - posterior (representation) ``q(s_t | h_t, embed(o_t))``: it sees ``h_t``, as in DreamerV3
-  (not GenRL), so ``z_t`` carries history.
+  and FOUNDER, so ``s_t`` carries history; with ``config.posterior == "observation"`` it is
+  GenRL's ``q(s_t | embed(o_t))``, so ``s_t`` holds the current frame only.
 
 Probabilities mix in ``unimix`` of the uniform distribution; samples are one-hot with
 straight-through gradients. The sampling steps take an optional ``torch.Generator`` (on the
@@ -108,8 +109,10 @@ class RSSM(nn.Module):
             nn.SiLU(),
             nn.Linear(c.hidden, c.stoch_size),
         )
+        self.history = c.posterior == "history"
+        post_in = c.deter + embed_size if self.history else embed_size
         self.post_out = nn.Sequential(
-            nn.Linear(c.deter + embed_size, c.hidden, bias=False),
+            nn.Linear(post_in, c.hidden, bias=False),
             nn.LayerNorm(c.hidden, eps=1e-3),
             nn.SiLU(),
             nn.Linear(c.hidden, c.stoch_size),
@@ -184,7 +187,8 @@ class RSSM(nn.Module):
             prev.logits,
         )
         prior = self.img_step(prev, action * keep, sample, generator)
-        logits = self._logits(self.post_out(torch.cat([prior.deter, embed], -1)))
+        post_in = torch.cat([prior.deter, embed], -1) if self.history else embed
+        logits = self._logits(self.post_out(post_in))
         post = State(prior.deter, self._sample(logits, sample, generator), logits)
         return post, prior
 
@@ -205,19 +209,24 @@ class RSSM(nn.Module):
         the recurrence taken out of the loop and batched over ``B * T``: the action and
         embedding halves of the first layers (``img_in``, ``post_out``; a Linear over a
         concatenation is the sum of Linears over its parts) and the whole prior head, whose
-        logits only the KL needs (its samples are drawn after the scan, in one call).
+        logits only the KL needs (its samples are drawn after the scan, in one call). GenRL's
+        observation-only posterior is batched whole.
         """
         c = self.config
         batch, steps = embed.shape[:2]
         state = start if start is not None else self.initial(batch, embed.device)
         keep = (~is_first).float().unsqueeze(-1)  # (B, T, 1); the initial state is zeros
         img_w = self.img_in[0].weight  # (hidden, stoch_size + A)
-        post_w = self.post_out[0].weight  # (hidden, deter + E)
         act_part = F.linear(actions * keep, img_w[:, c.stoch_size :])  # (B, T, hidden)
-        embed_part = F.linear(embed, post_w[:, c.deter :])  # (B, T, hidden)
         img_stoch_w = img_w[:, : c.stoch_size].contiguous()  # sliced once, not every step
-        post_deter_w = post_w[:, : c.deter].contiguous()
         img_rest, post_rest = self.img_in[1:], self.post_out[1:]
+        if self.history:
+            post_w = self.post_out[0].weight  # (hidden, deter + E)
+            embed_part = F.linear(embed, post_w[:, c.deter :])  # (B, T, hidden)
+            post_deter_w = post_w[:, : c.deter].contiguous()
+        else:  # GenRL: the whole posterior is recurrence-free, one batched call
+            post_logits = self._logits(self.post_out(embed))  # (B, T, stoch, classes)
+            post_stoch = self._sample(post_logits, sample, generator)  # (B, T, stoch_size)
         deter, stoch = state.deter, state.stoch
         deters, stochs, logits_list = [], [], []
         for t in range(steps):
@@ -225,13 +234,19 @@ class RSSM(nn.Module):
             deter, stoch = deter * k, stoch * k
             x = img_rest(F.linear(stoch, img_stoch_w) + act_part[:, t])
             deter = self.gru(x, deter)
-            logits = self._logits(post_rest(F.linear(deter, post_deter_w) + embed_part[:, t]))
-            stoch = self._sample(logits, sample, generator)
+            if self.history:
+                logits = self._logits(post_rest(F.linear(deter, post_deter_w) + embed_part[:, t]))
+                stoch = self._sample(logits, sample, generator)
+                stochs.append(stoch)
+                logits_list.append(logits)
+            else:
+                stoch = post_stoch[:, t]
             deters.append(deter)
-            stochs.append(stoch)
-            logits_list.append(logits)
         deter_all = torch.stack(deters, 1)
-        post = State(deter_all, torch.stack(stochs, 1), torch.stack(logits_list, 1))
+        if self.history:
+            post = State(deter_all, torch.stack(stochs, 1), torch.stack(logits_list, 1))
+        else:
+            post = State(deter_all, post_stoch, post_logits)
         prior_logits = self._logits(self.prior_out(deter_all))
         prior = State(deter_all, self._sample(prior_logits, sample, generator), prior_logits)
         return post, prior
