@@ -324,23 +324,25 @@ def test_offline_td3_baseline_trains_from_the_dataset_and_reloads(trained, tmp_p
 def test_reward_consistency_of_the_temporal_distance_reward(trained):
     from founder_gym.behavior.learner import temporal_distance_reward
     from founder_gym.data.dataset import OfflineDataset
-    from founder_gym.eval.reward_eval import evaluate_reward
+    from founder_gym.eval.reward_eval import MethodReward
+    from founder_gym.eval.reward_eval_dataset import evaluate_reward_on_dataset
     from founder_gym.grounding.train import load_distance, load_mapping
     from founder_gym.worldmodel.checkpoint import load_world_model
 
     agent, data, _ = trained
     run = agent.run / "wm"
     goal = load_mapping(run, agent.vlm_identity).goal(agent.goal_embedding(corner_video()))
-    reward = temporal_distance_reward(load_distance(run))
-    result = evaluate_reward(
-        load_world_model(run), reward, goal.detach(), OfflineDataset(data), TASK
+    reward = MethodReward(
+        "temporal_distance", temporal_distance_reward(load_distance(run)), goal.detach()
     )
-    assert result.trajectories == 30
-    assert result.rank_corr > 0.3 and result.spearman > 0.3, result
+    rows = evaluate_reward_on_dataset(load_world_model(run), [reward], OfflineDataset(data), TASK)
+    result = rows["temporal_distance"]
+    assert result["trajectories"] == 30
+    assert result["rank_corr"] > 0.3 and result["spearman"] > 0.3, result
     from founder_gym.cli.main import main
 
     _, _, root = trained
-    argv = ["reward-eval", str(agent.run), "--task", TASK, "--vlm", "mini"]
+    argv = ["reward-eval", str(agent.run), "--task", TASK, "--vlm", "mini", "--dataset-episodes"]
     argv += [
         "--model",
         str(root / "mini.safetensors"),
@@ -351,7 +353,9 @@ def test_reward_consistency_of_the_temporal_distance_reward(trained):
         "cosine",
     ]
     assert main(argv) == 0
-    assert (agent.run / "reward_eval" / f"{TASK}.json").exists()
+    out = agent.run / "reward_eval" / f"{TASK}-dataset-episodes.json"
+    assert set(json.loads(out.read_text())["methods"]) == {"temporal_distance", "cosine"}
+    assert "| FOUNDER w/o TempD |" in out.with_suffix(".md").read_text()
 
 
 def test_report_links_every_stage_and_the_evaluation(trained, tmp_path):

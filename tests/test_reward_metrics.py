@@ -43,3 +43,89 @@ def test_kmeans_classifier_precision_recall_f1():
     assert r.regret_at_1 == 1.0  # picks trajectory 4 (10) instead of 5 (11)
     with pytest.raises(ValueError, match="one length"):
         reward_consistency(v, p[:3])
+
+
+def test_metrics_take_per_trajectory_means_on_both_sides():
+    from founder_gym.eval.reward_metrics import step_consistency, trajectory_means
+
+    # ground truth: A short and high, B long and middling, C low; by sums B would be best
+    true = [np.full(2, 1.0), np.full(10, 0.5), np.full(4, 0.25)]
+    pseudo = [np.full(2, 0.2), np.full(10, 0.3), np.full(4, 0.1)]  # ranks B first
+    np.testing.assert_allclose(trajectory_means(true), [1.0, 0.5, 0.25])
+    r = step_consistency(true, pseudo)
+    assert r.trajectories == 3
+    # V = (1, .5, .25), V_hat = (.2, .3, .1): centred (5, -1, -4)/12 and (0, .1, -.1)
+    assert r.rank_corr == pytest.approx(0.025 / np.sqrt(42 / 144 * 0.02))
+    assert r.regret_at_1 == pytest.approx(0.5)  # picks B (mean .5) over A (mean 1)
+    # in mean reward per step: the same steps twice as long give the same metrics
+    doubled = step_consistency([np.tile(t, 2) for t in true], [np.tile(p, 2) for p in pseudo])
+    assert doubled.as_dict() == pytest.approx(r.as_dict())
+    with pytest.raises(ValueError, match="trajectory 1"):
+        step_consistency(true, [pseudo[0], pseudo[1][:3], pseudo[2]])
+    with pytest.raises(ValueError, match="trajectory 0"):
+        trajectory_means([np.array([])])
+
+
+def test_a_sequence_reward_is_scored_over_the_whole_trajectory():
+    """GenRL's reward aligns its 4-step target once per trajectory: a trajectory that
+    follows the target (shifted) scores 1 at every step, one that stays in the target's
+    first state matches it at 2 of 8 steps, one away from the target scores 0."""
+    import torch
+
+    from founder_gym.eval.reward_eval import MethodReward, consistency_table, score_trajectory
+    from founder_gym.methods.genrl_connector import genrl_reward
+
+    deter, length, steps = 2, 4, 8
+    eye = torch.eye(5)  # stochastic parts: one-hots; the target uses the first 4
+
+    def trajectory(stoch_rows):
+        stoch = torch.stack([eye[i] for i in stoch_rows])
+        feat = torch.cat([torch.randn(len(stoch), deter), stoch], -1)
+        return torch.cat([torch.zeros(1, deter + 5), feat])  # z_0 is not scored
+
+    target = eye[:length][None]  # (1, L, S)
+    genrl = MethodReward("genrl", genrl_reward(target, deter), torch.zeros(1, 5))
+    follows = score_trajectory(genrl, trajectory([(t + 1) % length for t in range(steps)]))
+    stays = score_trajectory(genrl, trajectory([0] * steps))
+    away = score_trajectory(genrl, trajectory([4] * steps))
+    np.testing.assert_allclose(follows, np.ones(steps), atol=1e-6)
+    assert stays.shape == (steps,) and stays.mean() == pytest.approx(2 / steps)
+    np.testing.assert_allclose(away, np.zeros(steps), atol=1e-6)
+
+    true = [np.full(steps, 0.9), np.full(steps, 0.5), np.full(steps, 0.1)]
+    rows = consistency_table(true, {"genrl": [follows, stays, away]})
+    assert rows["genrl"]["title"] == "GenRL"
+    assert rows["genrl"]["spearman"] == pytest.approx(1.0)
+    assert rows["genrl"]["regret_at_1"] == 0.0
+    with pytest.raises(ValueError, match="T >= 1"):
+        score_trajectory(genrl, torch.zeros(1, deter + 5))
+
+
+def test_reward_eval_configs_and_table():
+    from founder_gym.common.run_layout import RunLayout
+    from founder_gym.eval.policy_rollouts import RolloutConfig
+    from founder_gym.eval.reward_eval import RewardEvalConfig, to_markdown
+
+    with pytest.raises(ValueError, match="episodes must be >= 1, got 0"):
+        RolloutConfig(episodes=0)
+    with pytest.raises(ValueError, match="'bogus'"):
+        RewardEvalConfig(methods=("bogus",))
+    layout = RunLayout("RUN")
+    assert layout.reward_eval("cheetah-run").name == "cheetah-run.json"
+    assert layout.reward_eval("cheetah-run", "dataset-episodes").name == (
+        "cheetah-run-dataset-episodes.json"
+    )
+    with pytest.raises(ValueError, match="'sums'"):
+        layout.reward_eval("cheetah-run", "sums")
+    row = reward_consistency(np.array([0.0, 1.0, 2.0]), np.array([0.0, 2.0, 1.0])).as_dict()
+    result = {
+        "task": "cheetah-run",
+        "prompt": "run",
+        "protocol": "p",
+        "methods": {"temporal_distance": {"title": "FOUNDER", **row}},
+        "skipped": {"genrl": "no connector"},
+        "policies": [{"folder": "RUN/behavior/x", "reward": "genrl", "mean_true_reward": 0.5}],
+    }
+    table = to_markdown(result)
+    assert "| FOUNDER | 0.50 | 1.00 |" in table  # Corr, then Regret@1 = 2 - 1
+    assert "| GenRL | not scored: no connector |" in table and "| x | genrl | 0.500 |" in table

@@ -148,7 +148,8 @@ class Founder:
                     f"the dataset has {image_size}"
                 )
             return with_stage_steps(self._config, self.stage_steps)
-        return with_stage_steps(stage_preset(self.preset, image_size, self.seed), self.stage_steps)
+        config = stage_preset(self.preset, image_size, self.seed, self.domain)
+        return with_stage_steps(config, self.stage_steps)
 
     def pretrain(self, dataset: str | Path | OfflineDataset) -> Founder:
         """Run the pretraining stages that are not done yet (resuming partial ones).

@@ -34,9 +34,12 @@ class FounderConfig:
     universal: UniversalConfig
 
 
-def preset(name: str, image_size: int = 64, seed: int = 0) -> FounderConfig:
+def preset(
+    name: str, image_size: int = 64, seed: int = 0, domain: str | None = None
+) -> FounderConfig:
     """The configs of every stage for preset ``name`` (each stage's own ``preset(name)``),
-    for images of ``image_size``, every stage seeded with ``seed``.
+    for images of ``image_size``, every stage seeded with ``seed``; ``domain`` (when known)
+    picks domain budgets (``paper``: 100K behaviour steps for crafter and minedojo).
 
     Raises:
         ValueError: unknown preset.
@@ -53,7 +56,7 @@ def preset(name: str, image_size: int = 64, seed: int = 0) -> FounderConfig:
         wm.train,
         ground.mapping,
         ground.distance,
-        behavior.preset(name, seed=seed),
+        behavior.preset(name, domain=domain, seed=seed),
         aligner.preset(name),
         behavior.universal_preset(name),
     )

@@ -17,7 +17,8 @@ gives no value for them, for lambda or for the optimiser. So:
   ``goal_every``), and the temporal-distance rewards are normalised (``reward_norm``), all
   in its appendix's implementation details; behaviour learning gets at most 50K gradient
   updates (100K in Minecraft), in its experiments section (the ``paper`` preset's
-  ``steps``).
+  ``steps``; :data:`DOMAIN_STEPS` gives the Minecraft-like ``crafter`` and ``minedojo``
+  domains 100K).
 """
 
 from __future__ import annotations
@@ -127,12 +128,24 @@ PRESETS: dict[str, BehaviorConfig] = {
 }
 
 
-def preset(name: str, **overrides: Any) -> BehaviorConfig:
-    """The behaviour config of preset ``name`` with fields replaced.
+# Behaviour budgets that depend on the domain: the paper gives Minecraft 100K updates (50K
+# elsewhere); Crafter and MineDojo are this library's Minecraft-like domains.
+MINECRAFT_LIKE_DOMAINS = ("crafter", "minedojo")
+DOMAIN_STEPS: dict[str, dict[str, int]] = {
+    "paper": {domain: 100_000 for domain in MINECRAFT_LIKE_DOMAINS},
+}
+
+
+def preset(name: str, domain: str | None = None, **overrides: Any) -> BehaviorConfig:
+    """The behaviour config of preset ``name`` with fields replaced; with ``domain``, the
+    preset's budget for that domain (:data:`DOMAIN_STEPS`) unless ``steps`` is given.
 
     Raises:
         ValueError: unknown preset or field.
     """
+    steps = DOMAIN_STEPS.get(name, {}).get(domain or "")
+    if steps is not None and overrides.get("steps") is None:
+        overrides = {**overrides, "steps": steps}
     return choose(PRESETS, name, "behaviour", **overrides)
 
 

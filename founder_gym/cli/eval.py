@@ -1,6 +1,6 @@
 """CLI commands of the evaluation stage: ``evaluate`` (a saved agent with the task's
 ground-truth reward), ``compare`` (a Table-1-style table over evaluated agents),
-``reward-eval`` (reward consistency of each method on held-out episodes), ``report`` (one
+``report`` (one
 Markdown page of a FOUNDER run), ``prompt-set`` (cross-embodiment or cross-view prompt videos)
 and ``prompt-video`` (an 8-frame prompt video of a saved expert)."""
 
@@ -13,14 +13,12 @@ from pathlib import Path
 from rich.console import Console
 
 from founder_gym.cli.common import add_backend_arguments
-from founder_gym.cli.vlm import add_vlm_arguments, vlm_from_args
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
     """Register the evaluation commands on the ``founder-gym`` parser."""
     _add_evaluate(sub)
     _add_compare(sub)
-    _add_reward_eval(sub)
     _add_prompt_set(sub)
     _add_report(sub)
     _add_prompt_video(sub)
@@ -52,17 +50,6 @@ def _add_compare(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--tasks", nargs="+", help="rows (default: every evaluated task)")
     p.add_argument("--out", default="runs/results", help="folder for the Markdown and JSON")
     p.set_defaults(func=_compare)
-
-
-def _add_reward_eval(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("reward-eval", help="reward consistency of each method on held-out episodes")
-    p.add_argument("run", help="FOUNDER run directory (holds wm/)")
-    p.add_argument("--task", required=True, help="ground-truth task of the prompt")
-    p.add_argument("--prompt", help="text prompt (default: the task's)")
-    p.add_argument("--methods", nargs="+", default=["temporal_distance", "cosine", "wm_clip"])
-    p.add_argument("--every", type=int, default=10, help="evaluate every n-th episode")
-    add_vlm_arguments(p)
-    p.set_defaults(func=_reward_eval)
 
 
 def _add_prompt_set(sub: argparse._SubParsersAction) -> None:
@@ -185,66 +172,6 @@ def _compare(args: argparse.Namespace, console: Console) -> int:
 
     plot_comparison(result, out / "comparison.png")
     console.print(f"wrote {out / 'comparison.md'}, comparison.json and comparison.png")
-    return 0
-
-
-def _reward_eval(args: argparse.Namespace, console: Console) -> int:
-    from rich.table import Table
-
-    from founder_gym.agents import Founder
-    from founder_gym.common.errors import CheckpointError
-    from founder_gym.common.run_layout import RunLayout
-    from founder_gym.data.dataset import OfflineDataset
-    from founder_gym.eval.reward_eval import evaluate_reward
-    from founder_gym.grounding import train as grounding
-    from founder_gym.methods import get_method
-    from founder_gym.methods.base import GoalContext
-    from founder_gym.tasks import get_task
-    from founder_gym.worldmodel.checkpoint import load_world_model, read_run_config
-
-    if args.every < 1:
-        raise ValueError(f"--every must be >= 1, got {args.every}")
-    wm_dir = RunLayout(args.run).wm.root
-    dataset = OfflineDataset(read_run_config(wm_dir)["dataset"]["root"])
-    agent = Founder(dataset.domain, vlm=vlm_from_args(args), run_dir=args.run)
-    prompt = args.prompt or get_task(args.task).prompt
-    embed = agent.goal_embedding(prompt)
-    wm = load_world_model(wm_dir)
-    episodes = list(range(args.every - 1, len(dataset), args.every)) or [0, 1]
-    table = Table(
-        title=f"reward consistency on {len(episodes)} episodes: {args.task}, prompt {prompt!r}"
-    )
-    for name in ("method", "RankCorr", "Spearman", "Regret@1", "precision", "recall", "F1"):
-        table.add_column(name, justify="left" if name == "method" else "right")
-    rows = {}
-    mapping = grounding.load_mapping(wm_dir, agent.vlm.identity)
-    context = GoalContext(
-        RunLayout(args.run).wm, wm, mapping, embed, agent.vlm.identity, agent.config().behavior
-    )
-    for method in args.methods:
-        if not get_method(method).per_state:
-            console.print(f"[yellow]{method}: its reward scores state sequences; skipped[/yellow]")
-            continue
-        try:
-            objective = get_method(method).objective(context)
-        except CheckpointError as error:
-            console.print(f"[yellow]{method}: {error}[/yellow]")
-            continue
-        reward, g = objective.reward, objective.goal.detach()
-        r = evaluate_reward(wm, reward, g, dataset, args.task, episodes)
-        rows[method] = r.as_dict()
-        table.add_row(
-            method,
-            *(
-                f"{v:.3f}"
-                for v in (r.rank_corr, r.spearman, r.regret_at_1, r.precision, r.recall, r.f1)
-            ),
-        )
-    console.print(table)
-    out = RunLayout(args.run).reward_eval(get_task(args.task).name)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps({"prompt": prompt, "episodes": episodes, "methods": rows}, indent=2))
-    console.print(f"wrote {out}")
     return 0
 
 

@@ -17,7 +17,7 @@ Subcommands:
     baseline     an offline TD3 (or TD3+BC) baseline, or the random policy as an agent
     evaluate     evaluate a saved agent with the task's ground-truth reward
     compare      a Table-1-style table over evaluated agents
-    reward-eval  reward consistency of each method on held-out episodes
+    reward-eval  Table 3: reward consistency of each method on the policies' test episodes
     prompt-set   cross-embodiment or cross-view prompt videos
     report       one Markdown page of a FOUNDER run and its agents
     doctor       the health of every stage of a run (held-out diagnostic vs its reference)
@@ -27,7 +27,7 @@ Subcommands:
 ``founder_gym.cli`` with an ``add_commands`` function: ``data`` (collect, dataset), ``expert`` (expert), ``vlm``
 (embed, vlm), ``worldmodel`` (pretrain wm, encode), ``grounding`` (pretrain mapping, pretrain
 distance), ``agents`` (learn, ground), ``baselines`` (baseline), ``eval`` (evaluate, compare,
-reward-eval, prompt-set, report, prompt-video) and ``doctor`` (doctor).
+prompt-set, report, prompt-video), ``reward_eval`` (reward-eval) and ``doctor`` (doctor).
 
 Data-parallel training: ``torchrun --nproc-per-node N founder-gym pretrain wm|mapping|distance
 ...`` or ``... founder-gym learn ...`` trains over N processes
@@ -48,7 +48,17 @@ from pathlib import Path
 
 from rich.console import Console
 
-from founder_gym.cli import agents, baselines, data, doctor, expert, grounding, vlm, worldmodel
+from founder_gym.cli import (
+    agents,
+    baselines,
+    data,
+    doctor,
+    expert,
+    grounding,
+    reward_eval,
+    vlm,
+    worldmodel,
+)
 from founder_gym.cli import eval as evaluation
 
 PIPED_WIDTH = 160
@@ -107,6 +117,7 @@ def build_parser() -> argparse.ArgumentParser:
     agents.add_commands(sub)
     baselines.add_commands(sub)
     evaluation.add_commands(sub)
+    reward_eval.add_commands(sub)
     doctor.add_commands(sub)
     return parser
 

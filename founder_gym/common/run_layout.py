@@ -8,7 +8,9 @@ A FOUNDER run ``RUN`` (:class:`RunLayout`)::
     RUN/aligner-{vlm}.diagnostic.json        its held-out text-to-clip cosine gain
     RUN/behavior/{reward}-{prompt}-seed{k}/  one policy per reward, prompt and seed
     RUN/universal/{reward}-seed{k}/          the universal policy (every prompt) of a reward
-    RUN/reward_eval/{task}.json              reward consistency on held-out episodes
+    RUN/reward_eval/{task}.json, .md         Table 3: reward consistency on the policies'
+                                             test episodes ({task}-dataset-episodes.*: on
+                                             the dataset's episodes)
     RUN/report.md, RUN/report/               the run's report and its pictures
 
 A world-model run ``WM`` (:class:`WorldModelRun`; ``RUN/wm`` or any ``pretrain wm --out``)::
@@ -29,6 +31,7 @@ from pathlib import Path
 
 ENCODED_DIR = "encoded"
 GROUNDING_DIR = "grounding"
+REWARD_EVAL_SOURCES = ("test-episodes", "dataset-episodes")
 
 
 @dataclass(frozen=True)
@@ -108,8 +111,19 @@ class RunLayout:
     def universal(self, reward: str, seed: int) -> Path:
         return self.universals / f"{reward}-seed{seed}"
 
-    def reward_eval(self, task: str) -> Path:
-        return self.root / "reward_eval" / f"{task}.json"
+    def reward_eval(self, task: str, source: str = "test-episodes") -> Path:
+        """The JSON of ``reward-eval`` (its Markdown table has the same name, ``.md``):
+        ``source`` ``test-episodes`` (the paper's protocol) or ``dataset-episodes``.
+
+        Raises:
+            ValueError: another source.
+        """
+        if source not in REWARD_EVAL_SOURCES:
+            raise ValueError(
+                f"reward-eval source must be one of {REWARD_EVAL_SOURCES}, got {source!r}"
+            )
+        name = task if source == REWARD_EVAL_SOURCES[0] else f"{task}-{source}"
+        return self.root / "reward_eval" / f"{name}.json"
 
     @property
     def report(self) -> Path:

@@ -147,9 +147,11 @@ PRESETS: dict[str, GroundingConfig] = {
         ),
     ),
     "small": GroundingConfig(MappingConfig(), DistanceConfig()),
+    # The paper pretrains every component for 500K gradient steps (its experiments
+    # section); GenRL's connector and WM-CLIP's reverse map train with the mapping's config.
     "paper": GroundingConfig(
-        MappingConfig(units=1024, steps=50_000, batch_size=512),
-        DistanceConfig(units=1024, layers=4, steps=50_000, batch_size=512),
+        MappingConfig(units=1024, steps=500_000, batch_size=512, checkpoint_every=5000),
+        DistanceConfig(units=1024, layers=4, steps=500_000, batch_size=512, checkpoint_every=5000),
     ),
 }
 

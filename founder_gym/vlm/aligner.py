@@ -60,7 +60,9 @@ class AlignerConfig:
 PRESETS: dict[str, AlignerConfig] = {
     "tiny": AlignerConfig(steps=300),
     "small": AlignerConfig(steps=2000),
-    "paper": AlignerConfig(steps=10_000),
+    # 500K gradient steps, as the paper pretrains every component (GenRL trains its aligner
+    # with the connector, for the whole pretraining).
+    "paper": AlignerConfig(steps=500_000),
 }
 
 
