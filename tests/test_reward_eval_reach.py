@@ -25,14 +25,14 @@ from founder_gym.tasks import get_task
 ENV = {"image_size": 32, "point_radius": 0.35}
 TASK = "reach-top-left"
 EPISODES, STEPS = 3, 24
-BUDGETS = {"wm": 60, "mapping": 40, "distance": 40, "aligner": 40, "behavior": 10}
+BUDGETS = {"wm": 30, "mapping": 30, "distance": 30, "aligner": 30, "behavior": 10}
 
 
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
     root = tmp_path_factory.mktemp("reward-eval")
     data = root / "reach-v0"
-    parts = [Part("random", "reach-center", 1200)]
+    parts = [Part("random", "reach-center", 1000)]
     collect("reach", parts, data, image_size=32, progress=False, env_kwargs=ENV)
     agents = {}
     for reward in METHODS:

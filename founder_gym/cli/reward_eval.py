@@ -28,7 +28,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--task", required=True, help="the env and ground-truth reward of the tests")
     p.add_argument("--prompt", help="text prompt whose policies are tested (default: the task's)")
     p.add_argument(
-        "--behaviors", nargs="+", help="behaviour folders to test (default: the prompt's)"
+        "--behaviors",
+        nargs="+",
+        help="behaviour folders to test (default: the prompt's; a video prompt's by hand)",
     )
     p.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS))
     p.add_argument("--episodes", type=int, default=10, help="test episodes per policy")

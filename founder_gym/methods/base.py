@@ -93,7 +93,8 @@ class RewardMethod:
         name: its key (``--reward``, ``agent.json``'s ``reward``).
         title: its column in result tables.
         per_state: its reward is a function of one state and the goal (pseudo-reward traces
-            and reward-consistency metrics are defined for it).
+            are defined for it); otherwise it scores state sequences (``reward-eval``
+            scores it over whole trajectories).
     """
 
     name: ClassVar[str]
