@@ -71,8 +71,11 @@ class IQLConfig:
         batch_size: transitions per step.
         lr: Adam's learning rate (critics, value and policy alike).
         gamma: discount.
-        expectile: ``tau`` of the value's expectile loss (0.5 is the mean; IQL uses 0.7).
-        beta: inverse temperature of the advantage weights.
+        expectile: ``tau`` of the value's expectile loss (0.5 is the mean). The reward is
+            sparse (zero wherever the prompt is not the likeliest), as in AntMaze, so the
+            default is IQL's AntMaze 0.9 (its locomotion tasks use 0.7).
+        beta: inverse temperature of the advantage weights (IQL's AntMaze 10; 3 for
+            locomotion).
         max_weight: the advantage weights are clipped at this.
         target_tau: Polyak rate of the target critics.
         hidden: hidden layers of every network.
@@ -90,8 +93,8 @@ class IQLConfig:
     batch_size: int = 256
     lr: float = 3e-4
     gamma: float = 0.99
-    expectile: float = 0.7
-    beta: float = 3.0
+    expectile: float = 0.9
+    beta: float = 10.0
     max_weight: float = 100.0
     target_tau: float = 0.005
     hidden: tuple[int, ...] = (256, 256)
@@ -134,10 +137,20 @@ class IQLConfig:
             raise ValueError(f"IQLConfig.grad_clip must be > 0 or None, got {self.grad_clip!r}")
 
 
+# The tiny preset trains for few steps: big batches, faster targets and a shorter horizon
+# let the values settle within them (the small and paper presets keep IQL's own settings).
 PRESETS: dict[str, IQLConfig] = {
-    "tiny": IQLConfig(steps=1500, batch_size=128, hidden=(128, 128), lr=1e-3, log_every=50),
+    "tiny": IQLConfig(
+        steps=800,
+        batch_size=512,
+        hidden=(128, 128),
+        lr=1e-3,
+        gamma=0.95,
+        target_tau=0.02,
+        log_every=50,
+    ),
     "small": IQLConfig(),
-    "paper": IQLConfig(steps=1_000_000, batch_size=256, hidden=(256, 256)),
+    "paper": IQLConfig(steps=1_000_000),
 }
 
 
