@@ -220,6 +220,16 @@ def test_save_load_and_agent_folders(box_agent, box_data, tmp_path):
     assert single.shape == (2,) and np.abs(single).max() <= 1
     result = founder_gym.evaluate(loaded, env_id, n_episodes=2, max_steps=5)
     assert len(result["returns"]) == 2
+    # compare puts it in its own column, before the random policy's
+    from founder_gym.agents.random_agent import RandomPolicy
+    from founder_gym.eval.compare import comparison
+
+    random = RandomPolicy.save_seed(tmp_path / "random", 0)
+    for folder in (path, random):
+        (folder / "eval").mkdir()
+        record = {"env_id": env_id, "normalized": result["normalized"]}
+        (folder / "eval" / "reach-top-left-seed0.json").write_text(json.dumps(record))
+    assert comparison([random, path])["methods"] == ["IQL", "random"]
     with pytest.raises(FileNotFoundError, match="not a saved offline IQL"):
         OfflineIQL.load(tmp_path / "nothing")
     with pytest.raises(ValueError, match="domain 'reach', not 'cheetah'"):
