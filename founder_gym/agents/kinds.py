@@ -2,7 +2,7 @@
 method. ``evaluate``, ``compare``, ``report``, the CLI and the demo all go through here.
 
 A folder holds ``agent.json`` (FOUNDER and its model-based baselines), ``td3.json``
-(offline TD3 or TD3+BC) or ``random.json`` (the uniform random policy).
+(offline TD3 or TD3+BC), ``hilp.json`` (HILP) or ``random.json`` (the uniform random policy).
 """
 
 from __future__ import annotations
@@ -38,6 +38,12 @@ def _load_td3(path: Path, env: str, env_kwargs: dict[str, Any]) -> Any:
     return OfflineTD3.load(path, env=env)
 
 
+def _load_hilp(path: Path, env: str, env_kwargs: dict[str, Any]) -> Any:
+    from founder_gym.baselines.hilp import HILP
+
+    return HILP.load(path, env=env)
+
+
 def _load_random(path: Path, env: str, env_kwargs: dict[str, Any]) -> Any:
     from founder_gym.agents.random_agent import RandomPolicy
 
@@ -56,6 +62,7 @@ class AgentKind:
 AGENT_KINDS: dict[str, AgentKind] = {
     "founder": AgentKind("agent.json", _load_founder, _founder_method),
     "td3": AgentKind("td3.json", _load_td3, _td3_method),
+    "hilp": AgentKind("hilp.json", _load_hilp, lambda path: "HILP"),
     "random": AgentKind("random.json", _load_random, lambda path: "random"),
 }
 
@@ -72,8 +79,8 @@ def agent_kind(path: str | Path) -> str:
             return name
     markers = ", ".join(k.marker for k in AGENT_KINDS.values())
     raise FileNotFoundError(
-        f"{path} is not a saved agent: not a saved FOUNDER agent, offline TD3 or random "
-        f"policy (none of {markers})"
+        f"{path} is not a saved agent: not a saved FOUNDER agent, offline TD3, HILP or "
+        f"random policy (none of {markers})"
     )
 
 

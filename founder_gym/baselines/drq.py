@@ -28,23 +28,27 @@ def random_shift(x: torch.Tensor, pad: int) -> torch.Tensor:
 
 
 class DrQEncoder(BaseFeaturesExtractor):
-    """Four 3x3 convolutions (32 channels, the first with stride 2), then Linear,
-    LayerNorm and tanh to ``features_dim``."""
+    """Four 3x3 convolutions (``channels`` each, 32 in DrQ-v2; the first with stride 2),
+    then Linear, LayerNorm and tanh to ``features_dim``."""
 
     def __init__(
-        self, observation_space: gym.spaces.Box, features_dim: int = 50, pad: int = 4
+        self,
+        observation_space: gym.spaces.Box,
+        features_dim: int = 50,
+        pad: int = 4,
+        channels: int = 32,
     ) -> None:
         super().__init__(observation_space, features_dim)
-        channels = observation_space.shape[0]
+        inputs = observation_space.shape[0]
         self.pad = pad
         self.convs = nn.Sequential(
-            nn.Conv2d(channels, 32, 3, stride=2),
+            nn.Conv2d(inputs, channels, 3, stride=2),
             nn.ReLU(),
-            nn.Conv2d(32, 32, 3),
+            nn.Conv2d(channels, channels, 3),
             nn.ReLU(),
-            nn.Conv2d(32, 32, 3),
+            nn.Conv2d(channels, channels, 3),
             nn.ReLU(),
-            nn.Conv2d(32, 32, 3),
+            nn.Conv2d(channels, channels, 3),
             nn.ReLU(),
             nn.Flatten(),
         )

@@ -1,5 +1,6 @@
 """CLI commands of the model-free baselines: ``baseline td3`` (offline TD3 or TD3+BC with VLM
-rewards, SB3) and ``baseline random`` (the uniform random policy as an agent folder)."""
+rewards, SB3), ``baseline hilp`` (HILP pretrained once per dataset, a task latent per prompt)
+and ``baseline random`` (the uniform random policy as an agent folder)."""
 
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ from founder_gym.cli.vlm import add_vlm_arguments, vlm_from_args
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
-    """Register ``baseline td3|random`` on the ``founder-gym`` parser."""
+    """Register ``baseline td3|hilp|random`` on the ``founder-gym`` parser."""
     p = sub.add_parser("baseline", help="model-free baselines trained offline (SB3)")
     bsub = p.add_subparsers(dest="baseline", required=True)
     q = bsub.add_parser("td3", help="offline TD3 (or TD3+BC) with VLM rewards from a dataset")
@@ -26,6 +27,22 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--out", required=True, help="where the model is saved (td3.zip, td3.json)")
     add_vlm_arguments(q)
     q.set_defaults(func=_baseline_td3)
+    q = bsub.add_parser(
+        "hilp", help="HILP: Hilbert representation and latent policy, VLM-reward task latent"
+    )
+    q.add_argument("--dataset", required=True)
+    add_prompt_arguments(q)
+    q.add_argument("--preset", default="small", help="tiny, small (default) or paper")
+    q.add_argument("--steps", type=int, help="pretraining gradient steps (default: the preset's)")
+    q.add_argument(
+        "--pretrain-dir",
+        help="the dataset's pretraining folder, reused by every prompt "
+        "(default runs/hilp/<dataset folder name>)",
+    )
+    q.add_argument("--seed", type=int, default=0)
+    q.add_argument("--out", required=True, help="where the agent is saved (hilp.json, weights)")
+    add_vlm_arguments(q)
+    q.set_defaults(func=_baseline_hilp)
     q = bsub.add_parser("random", help="the uniform random policy, as an agent folder")
     q.add_argument("--seed", type=int, default=0)
     q.add_argument("--out", required=True, help="agent folder (random.json)")
@@ -43,6 +60,26 @@ def _baseline_td3(args: argparse.Namespace, console: Console) -> int:
     td3 = OfflineTD3(data.domain, vlm=vlm_from_args(args), bc=args.bc, config=config)
     td3.learn(data, prompt, total_steps=args.steps, log_dir=Path(args.out) / "tb")
     console.print(f"saved the baseline to {td3.save(args.out)}")
+    return 0
+
+
+def _baseline_hilp(args: argparse.Namespace, console: Console) -> int:
+    from founder_gym.baselines.hilp import HILP
+    from founder_gym.baselines.hilp_nets import preset
+    from founder_gym.data.dataset import OfflineDataset
+
+    prompt = prompt_of(args)
+    config = preset(args.preset, seed=args.seed)
+    data = OfflineDataset(args.dataset)
+    agent = HILP(
+        data.domain, vlm=vlm_from_args(args), config=config, pretrain_dir=args.pretrain_dir
+    )
+    agent.learn(data, prompt, total_steps=args.steps, log_dir=Path(args.out) / "tb")
+    console.print(
+        f"pretraining in {agent.meta['pretrain_dir']} ({agent.meta['steps']} steps); task "
+        f"latent fit R^2 {agent.meta['fit_r2']:.3f}"
+    )
+    console.print(f"saved the baseline to {agent.save(args.out)}")
     return 0
 
 

@@ -14,7 +14,8 @@ Subcommands:
     learn        learn a FOUNDER (or baseline) policy for a text or video prompt, or the
                  universal policy for every prompt (--universal)
     ground       a prompt's goal state as a picture (decoded z_g, heads, nearest frames)
-    baseline     an offline TD3 (or TD3+BC) baseline, or the random policy as an agent
+    baseline     an offline TD3 (or TD3+BC) or HILP baseline, or the random policy as an
+                 agent
     evaluate     evaluate a saved agent with the task's ground-truth reward
     compare      a Table-1-style table over evaluated agents
     reward-eval  reward consistency of each method on held-out episodes

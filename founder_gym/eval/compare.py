@@ -21,7 +21,13 @@ import numpy as np
 from founder_gym.agents.kinds import method_of
 from founder_gym.methods import METHODS
 
-COLUMN_ORDER = (*(entry.title for entry in METHODS.values()), "TD3", "TD3+BC", "random")
+COLUMN_ORDER = (
+    *(entry.title for entry in METHODS.values()),
+    "TD3",
+    "TD3+BC",
+    "HILP",
+    "random",
+)
 
 
 def collect_scores(agents: list[str | Path]) -> dict[str, dict[str, list[float]]]:
