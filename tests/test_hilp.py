@@ -31,7 +31,7 @@ from tests.reach_rollouts import final_distance
 
 # A corner and a wording of it that no task-table prompt uses: nothing in the pretraining
 # or the config knows it.
-HIDDEN = ("bottom-left", "bring the point over to the lower left corner")
+HIDDEN = ("bottom-right", "I want the point down at the lower right")
 EPISODES, STEPS = 6, 60
 
 
@@ -107,9 +107,9 @@ def test_saved_agents_reload_and_act_the_same(hilp_run, tmp_path):
     agent, _, _, _ = hilp_run
     path = agent.save(tmp_path / "hilp")
     assert method_of(path) == "HILP"
-    loaded = load_agent(path, get_task("reach-bottom-left").env_id)
+    loaded = load_agent(path, get_task("reach-bottom-right").env_id)
     assert isinstance(loaded, HILP) and loaded.meta["prompt"] == HIDDEN[1]
-    env = gym.make(get_task("reach-bottom-left").env_id)
+    env = gym.make(get_task("reach-bottom-right").env_id)
     obs = env.reset(seed=5)[0]
     action, state = agent.predict(obs)
     again, state2 = loaded.predict(obs)
@@ -154,6 +154,8 @@ def test_bad_inputs_raise_clear_errors(hilp_run, tmp_path):
         preset("tiny", feature_type="pairs")
     with pytest.raises(ValueError, match="intrinsic_reward"):
         preset("tiny", intrinsic_reward="next")
+    with pytest.raises(ValueError, match="actor_loss"):
+        preset("tiny", actor_loss="sac")
     with pytest.raises(RuntimeError, match="no policy yet"):
         HILP("reach", vlm=vlm).predict(np.zeros((64, 64, 3), np.uint8))
 

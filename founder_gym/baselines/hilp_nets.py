@@ -30,6 +30,7 @@ from founder_gym.common.precision import check_precision
 from founder_gym.common.presets import choose
 
 FEATURE_TYPES = ("state", "diff")
+ACTOR_LOSSES = ("ddpg", "awr")
 
 
 @dataclass(frozen=True)
@@ -65,6 +66,10 @@ class HILPConfig:
         policy_noise, noise_clip: TD3 target-policy smoothing.
         policy_updates: successor-feature and actor steps per Hilbert step, on the same
             encoded batch with fresh latents (the small heads are cheap next to the encoder).
+        actor_loss: ``ddpg`` (maximise ``Q(s, pi(s, z), z)``, HILP's zero-shot code) or
+            ``awr`` (regress onto dataset actions weighted by ``exp(beta A / std(A))``,
+            ``A = Q(s, a, z) - Q(s, pi(s, z), z)``).
+        awr_temperature, awr_max_weight: AWR's ``beta`` and weight clip.
         bc_alpha: add TD3+BC's behaviour cloning with this alpha (``None``: plain DDPG, as
             HILP's code).
         inference_samples: reward-labelled transitions of the task-latent regression.
@@ -97,6 +102,9 @@ class HILPConfig:
     policy_noise: float = 0.2
     noise_clip: float = 0.3
     policy_updates: int = 1
+    actor_loss: str = "ddpg"
+    awr_temperature: float = 3.0
+    awr_max_weight: float = 100.0
     bc_alpha: float | None = None
     inference_samples: int = 10_000
     checkpoint_every: int = 1000
@@ -118,6 +126,8 @@ class HILPConfig:
             "channels",
             "pool",
             "policy_updates",
+            "awr_temperature",
+            "awr_max_weight",
             "inference_samples",
             "checkpoint_every",
             "log_every",
@@ -139,21 +149,27 @@ class HILPConfig:
                 "HILPConfig.pad, policy_noise and noise_clip must be >= 0, got "
                 f"{self.pad!r}, {self.policy_noise!r}, {self.noise_clip!r}"
             )
-        if self.feature_type not in FEATURE_TYPES:
+        for name in ("feature_type", "intrinsic_reward"):
+            if getattr(self, name) not in FEATURE_TYPES:
+                raise ValueError(
+                    f"HILPConfig.{name} must be one of {FEATURE_TYPES}, got {getattr(self, name)!r}"
+                )
+        if self.actor_loss not in ACTOR_LOSSES:
             raise ValueError(
-                f"HILPConfig.feature_type must be one of {FEATURE_TYPES}, got {self.feature_type!r}"
+                f"HILPConfig.actor_loss must be one of {ACTOR_LOSSES}, got {self.actor_loss!r}"
             )
         if self.bc_alpha is not None and self.bc_alpha <= 0:
             raise ValueError(f"HILPConfig.bc_alpha must be > 0 or None, got {self.bc_alpha!r}")
 
 
 PRESETS: dict[str, HILPConfig] = {
-    # Minutes on 2 CPU cores: one frame pooled to 32x32 without random shifts (they slowed
-    # the toy task's representation most), a short horizon (its arena is crossed in about 13
-    # steps) and fast-tracking targets, so that several hundred steps learn.
+    # A few minutes on 2 CPU cores: one frame pooled to 32x32 without random shifts (they
+    # slowed the toy task's representation most), a short horizon (its arena is crossed in
+    # about 13 steps), fast-tracking targets, and AWR with 4 policy steps per Hilbert step
+    # (DDPG's tanh actor saturated before its critic ranked actions on the toy task).
     "tiny": HILPConfig(
         frames=1,
-        steps=1400,
+        steps=800,
         batch_size=64,
         lr=1e-3,
         latent_dim=8,
@@ -166,6 +182,8 @@ PRESETS: dict[str, HILPConfig] = {
         expectile=0.9,
         phi_tau=0.05,
         sf_tau=0.05,
+        policy_updates=4,
+        actor_loss="awr",
         inference_samples=1500,
         checkpoint_every=200,
     ),

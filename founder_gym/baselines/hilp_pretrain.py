@@ -11,7 +11,8 @@ One step (:func:`update`) trains, on one batch of :class:`HILPBatch`:
    encoder's features detached: only the Hilbert loss shapes the encoder (HILP's code lets
    the successor loss train it too, which saturated the tanh features and collapsed ``phi``
    on the toy task);
-3. the actor by DDPG on ``Q(s, pi(s, z), z) = F^T z`` (TD3+BC's loss when ``bc_alpha``);
+3. the actor by DDPG on ``Q(s, pi(s, z), z) = F^T z`` (TD3+BC's loss when ``bc_alpha``), or
+   by advantage-weighted regression onto the dataset's actions (``actor_loss="awr"``);
    2 and 3 take ``policy_updates`` steps per Hilbert step on the batch's encoded frames.
 
 A pretraining lives in its own folder, reused by every prompt of the dataset::
@@ -132,7 +133,14 @@ def _policy_step(
     action = nets.actor(x, z)
     a1, a2 = nets.sf(x, z, action)
     q = torch.minimum((a1 * z).sum(-1), (a2 * z).sum(-1))
-    if c.bc_alpha is None:
+    if c.actor_loss == "awr":
+        with torch.no_grad():
+            d1, d2 = nets.sf(x, z, batch.action)
+            adv = torch.minimum((d1 * z).sum(-1), (d2 * z).sum(-1)) - q
+            weight = torch.exp(c.awr_temperature * adv / adv.std().clamp_min(1e-6))
+            weight = weight.clamp_max(c.awr_max_weight)
+        actor_loss = (weight * (action - batch.action).pow(2).sum(-1)).mean()
+    elif c.bc_alpha is None:
         actor_loss = -q.mean()
     else:
         scale = c.bc_alpha / q.abs().mean().detach().clamp_min(1e-6)
