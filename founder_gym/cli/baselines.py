@@ -1,7 +1,8 @@
 """CLI commands of the model-free baselines: ``baseline td3`` (offline TD3 or TD3+BC with VLM
 rewards, SB3), ``baseline iql`` (offline IQL on VLM clip embeddings with the
-prompt-probability reward, the paper's MineCLIP-IQL) and ``baseline random`` (the uniform
-random policy as an agent folder)."""
+prompt-probability reward, the paper's MineCLIP-IQL), ``baseline hilp`` (HILP pretrained once
+per dataset, a task latent per prompt) and ``baseline random`` (the uniform random policy as
+an agent folder)."""
 
 from __future__ import annotations
 
@@ -17,7 +18,7 @@ IQL_TRAIN_DIR = "train"
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
-    """Register ``baseline td3|iql|random`` on the ``founder-gym`` parser."""
+    """Register ``baseline td3|iql|hilp|random`` on the ``founder-gym`` parser."""
     p = sub.add_parser("baseline", help="model-free baselines trained offline")
     bsub = p.add_subparsers(dest="baseline", required=True)
     q = bsub.add_parser("td3", help="offline TD3 (or TD3+BC) with VLM rewards from a dataset")
@@ -44,6 +45,17 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         "--out", required=True, help="where the agent is saved (iql.safetensors, iql.json)"
     )
     q.set_defaults(func=_baseline_iql)
+    q = bsub.add_parser(
+        "hilp", help="HILP: Hilbert representation and latent policy, VLM-reward task latent"
+    )
+    _add_common(q)
+    q.add_argument(
+        "--pretrain-dir",
+        help="the dataset's pretraining folder, reused by every prompt "
+        "(default runs/hilp/<dataset folder name>)",
+    )
+    q.add_argument("--out", required=True, help="where the agent is saved (hilp.json, weights)")
+    q.set_defaults(func=_baseline_hilp)
     q = bsub.add_parser("random", help="the uniform random policy, as an agent folder")
     q.add_argument("--seed", type=int, default=0)
     q.add_argument("--out", required=True, help="agent folder (random.json)")
@@ -94,6 +106,26 @@ def _baseline_iql(args: argparse.Namespace, console: Console) -> int:
         f"mean reward {iql.meta['mean_reward']:.4f} over the dataset's transitions; "
         f"saved the baseline to {iql.save(args.out)}"
     )
+    return 0
+
+
+def _baseline_hilp(args: argparse.Namespace, console: Console) -> int:
+    from founder_gym.baselines.hilp import HILP
+    from founder_gym.baselines.hilp_nets import preset
+    from founder_gym.data.dataset import OfflineDataset
+
+    prompt = prompt_of(args)
+    config = preset(args.preset, seed=args.seed)
+    data = OfflineDataset(args.dataset)
+    agent = HILP(
+        data.domain, vlm=vlm_from_args(args), config=config, pretrain_dir=args.pretrain_dir
+    )
+    agent.learn(data, prompt, total_steps=args.steps, log_dir=Path(args.out) / "tb")
+    console.print(
+        f"pretraining in {agent.meta['pretrain_dir']} ({agent.meta['steps']} steps); task "
+        f"latent fit R^2 {agent.meta['fit_r2']:.3f}"
+    )
+    console.print(f"saved the baseline to {agent.save(args.out)}")
     return 0
 
 

@@ -26,6 +26,7 @@ COLUMN_ORDER = (
     "TD3",
     "TD3+BC",
     "IQL",
+    "HILP",
     "random",
 )
 
