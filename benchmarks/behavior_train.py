@@ -65,7 +65,7 @@ def measure(batch: int, horizon: int, steps: int, threads: int) -> dict:
     feat = wm_config.feat_size
     distance = freeze(TemporalDistance(feat, grounding_preset("small").distance))
     config = replace(behavior_preset("small"), batch_size=batch, horizon=horizon)
-    learner = ImaginationLearner(feat, 6, False, config)
+    learner = ImaginationLearner(feat, 6, config)
     deter = torch.randn(batch, wm_config.deter)
     probs = torch.softmax(torch.randn(batch, wm_config.stoch, wm_config.classes), -1)
     goal = torch.randn(batch, feat)

@@ -20,16 +20,20 @@ def final_distance(
     env_kwargs: dict[str, Any] | None = None,
 ) -> float:
     """Mean distance to reach ``target`` after ``steps`` steps of ``episodes`` episodes
-    (``agent`` None: uniform random actions drawn with ``seed``)."""
+    (``agent`` None: uniform random actions of the env's action space drawn with ``seed``)."""
     env_id = get_task(f"reach-{target}").env_id
     kwargs = env_kwargs or {}
     env = gym.vector.SyncVectorEnv([lambda: gym.make(env_id, **kwargs)] * episodes)
     obs, _ = env.reset(seed=seed)
     state, start = None, np.ones(episodes, bool)
     rng = np.random.default_rng(seed)
+    env.action_space.seed(seed)
+    box = isinstance(env.single_action_space, gym.spaces.Box)
     for _ in range(steps):
-        if agent is None:
+        if agent is None and box:
             action = rng.uniform(-1, 1, (episodes, 2)).astype(np.float32)
+        elif agent is None:
+            action = env.action_space.sample()
         else:
             action, state = agent.predict(obs, state, start, deterministic=True)
         obs, _, term, trunc, _ = env.step(action)

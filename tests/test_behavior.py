@@ -19,6 +19,7 @@ from founder_gym.behavior.learner import (
 from founder_gym.behavior.networks import Actor, Critic, Moments, lambda_returns
 from founder_gym.behavior.policy import GoalPolicy
 from founder_gym.behavior.train import fixed_goal, load_behavior, train_behavior
+from founder_gym.common.actions import ActionSpec
 from founder_gym.grounding.config import preset as grounding_preset
 from founder_gym.grounding.train import load_distance, load_states, train_distance
 from founder_gym.worldmodel import preset
@@ -28,6 +29,12 @@ from founder_gym.worldmodel.trainer import train_world_model
 from tests.toy_data import SquareWorld, write_square_dataset
 
 SIZE = 32
+# one action space of each kind (3 model-form entries for the integer ones)
+KINDS = {
+    False: ActionSpec("box", (3,)),
+    True: ActionSpec("discrete", (3,)),
+    "multi": ActionSpec("multi_discrete", (2, 1)),
+}
 
 
 def test_lambda_returns_by_hand():
@@ -51,22 +58,23 @@ def test_moments_and_critic_start_at_zero():
     assert torch.allclose(critic(torch.randn(4, 6)), torch.zeros(4), atol=1e-5)
 
 
-@pytest.mark.parametrize("discrete", [False, True])
+@pytest.mark.parametrize("discrete", list(KINDS))
 def test_actor_samples(discrete):
-    actor = Actor(10, 3, discrete, BehaviorConfig(units=16))
+    actor = Actor(10, KINDS[discrete], BehaviorConfig(units=16))
     action, logp, ent = actor(torch.randn(7, 10))
     assert action.shape == (7, 3) and logp.shape == ent.shape == (7,)
     if discrete:
-        assert torch.allclose(action.detach().sum(-1), torch.ones(7))
+        slots = len(KINDS[discrete].nvec)
+        assert torch.allclose(action.detach().sum(-1), torch.full((7,), float(slots)))
     else:
         assert action.abs().max() <= 1
     det, _, _ = actor(torch.ones(2, 10), deterministic=True)
     torch.testing.assert_close(det, actor(torch.ones(2, 10), deterministic=True)[0])
 
 
-@pytest.mark.parametrize("discrete", [False, True])
+@pytest.mark.parametrize("discrete", list(KINDS))
 def test_actor_samples_from_a_generator_keep_their_gradients(discrete):
-    actor = Actor(10, 3, discrete, BehaviorConfig(units=16))
+    actor = Actor(10, KINDS[discrete], BehaviorConfig(units=16))
     x = torch.randn(64, 10)
     torch.manual_seed(1)
     a1, logp, _ = actor(x, generator=torch.Generator().manual_seed(5))
@@ -88,10 +96,10 @@ def _untrained_policy_parts(discrete):
     from founder_gym.worldmodel import WorldModel
 
     torch.manual_seed(0)
-    action_dim = 3 if discrete else 2
-    wm = WorldModel(preset("tiny", image_size=SIZE).model, action_dim)
+    actions = KINDS[discrete] if discrete else ActionSpec("box", (2,))
+    wm = WorldModel(preset("tiny", image_size=SIZE).model, actions.dim, actions=actions)
     feat = wm.config.feat_size
-    actor = Actor(2 * feat, action_dim, discrete, behavior_preset("tiny"))
+    actor = Actor(2 * feat, actions, behavior_preset("tiny"))
 
     def goal_fn(n, generator):
         return torch.randn(n, feat, generator=generator)
@@ -113,7 +121,7 @@ def _rollout(policy, frames, disturb, deterministic=False):
     return actions, states
 
 
-@pytest.mark.parametrize("discrete", [False, True])
+@pytest.mark.parametrize("discrete", list(KINDS))
 def test_stochastic_policy_rollouts_follow_the_seed_not_the_global_rng(discrete):
     wm, actor, goal_fn = _untrained_policy_parts(discrete)
     rng = np.random.default_rng(0)
@@ -121,7 +129,7 @@ def test_stochastic_policy_rollouts_follow_the_seed_not_the_global_rng(discrete)
     frames = rng.integers(0, 256, shape, dtype=np.uint8)
 
     def policy(seed):
-        return GoalPolicy(wm, actor, goal_fn, POLICY_GOAL_EVERY, discrete=discrete, seed=seed)
+        return GoalPolicy(wm, actor, goal_fn, POLICY_GOAL_EVERY, seed=seed)
 
     def reseed():
         torch.manual_seed(123)
@@ -144,7 +152,7 @@ def test_stochastic_policy_rollouts_follow_the_seed_not_the_global_rng(discrete)
     )  # the posterior samples differ too
 
 
-@pytest.mark.parametrize("discrete", [False, True])
+@pytest.mark.parametrize("discrete", list(KINDS))
 def test_deterministic_policy_acts_on_modes_without_any_generator(discrete):
     from founder_gym.worldmodel.rssm import State
 
@@ -152,7 +160,7 @@ def test_deterministic_policy_acts_on_modes_without_any_generator(discrete):
     frames = np.random.default_rng(1).integers(
         0, 256, (POLICY_STEPS, POLICY_EPISODES, SIZE, SIZE, 3), dtype=np.uint8
     )
-    policy = GoalPolicy(wm, actor, goal_fn, POLICY_GOAL_EVERY, discrete=discrete, seed=3)
+    policy = GoalPolicy(wm, actor, goal_fn, POLICY_GOAL_EVERY, seed=3)
     actions, states = _rollout(policy, frames, lambda: torch.rand(10), deterministic=True)
     # Each step again from the previous state, by hand, with no generator anywhere.
     c = wm.config
@@ -180,7 +188,11 @@ def test_deterministic_policy_acts_on_modes_without_any_generator(discrete):
             np.testing.assert_array_equal(state[0], post.deter.numpy())
             np.testing.assert_array_equal(state[1], post.stoch.numpy())
             if discrete:
-                np.testing.assert_array_equal(action, expected.argmax(-1).numpy())
+                # the env's integers: (N,) for Discrete, (N, K) for MultiDiscrete
+                assert action.dtype == np.int64
+                assert action.shape == (POLICY_EPISODES, *actor.actions.raw_shape)
+                np.testing.assert_array_equal(action, actor.actions.from_model(expected.numpy()))
+                np.testing.assert_array_equal(state[2], actor.actions.to_model(action))
             else:
                 np.testing.assert_array_equal(action, expected.numpy())
             prev = state[:3]
@@ -287,7 +299,7 @@ def test_cosine_reward_and_start_states():
     feat = torch.randn(2, 3, 8)
     r = cosine_reward(feat, feat[:, 0])
     torch.testing.assert_close(r[:, 0], torch.ones(2))
-    learner = ImaginationLearner(8, 2, False, behavior_preset("tiny"))
+    learner = ImaginationLearner(8, 2, behavior_preset("tiny"))
     assert sum(p.requires_grad for p in learner.slow_critic.parameters()) == 0
 
 
@@ -300,7 +312,7 @@ def test_a_behaviour_step_trains_only_the_actor_and_critic():
     feat = wm.config.feat_size
     distance = TemporalDistance(feat, DistanceConfig(units=16, layers=1, bins=11))
     frozen = {n: p.clone() for n, p in [*wm.named_parameters(), *distance.named_parameters()]}
-    learner = ImaginationLearner(feat, 2, False, behavior_preset("tiny"))
+    learner = ImaginationLearner(feat, 2, behavior_preset("tiny"))
     actor0 = [p.clone() for p in learner.actor.parameters()]
     critic0 = [p.clone() for p in learner.critic.parameters()]
     c = wm.config

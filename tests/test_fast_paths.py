@@ -79,7 +79,7 @@ def test_goal_split_layers_equal_the_concatenated_input():
     torch.manual_seed(0)
     config = behavior_preset("tiny")
     feat, goal = torch.randn(6, 10), torch.randn(6, 10)
-    actor = Actor(20, 4, False, config)
+    actor = Actor(20, 4, config)
     whole = actor(torch.cat([feat, goal], -1), deterministic=True)
     split = actor.act_split(feat, actor.goal_part(goal), deterministic=True)
     for a, b in zip(whole, split, strict=True):

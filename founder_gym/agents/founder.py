@@ -31,6 +31,7 @@ from founder_gym.agents.founder_files import (
 from founder_gym.agents.prompt_goals import (
     IgnoredPrompts,
     PromptGoals,
+    embed_prompt,
     observation_prompts,
     prompt_digest,
     prompt_key,
@@ -44,7 +45,9 @@ from founder_gym.agents.stages import (
 )
 from founder_gym.agents.stages import preset as stage_preset
 from founder_gym.agents.vlm_record import load_checked_vlm, vlm_record
+from founder_gym.behavior.config import for_domain
 from founder_gym.behavior.policy import GoalPolicy, PolicyState
+from founder_gym.common.actions import ActionSpec
 from founder_gym.common.run_layout import RunLayout
 from founder_gym.data.dataset import OfflineDataset
 from founder_gym.data.storage import DatasetError
@@ -136,7 +139,8 @@ class Founder:
         return self._vlm
 
     def config(self, image_size: int = 64) -> FounderConfig:
-        """Every stage's config for images of ``image_size``.
+        """Every stage's config for images of ``image_size`` (goals sampled or not as the
+        domain does it, where the config leaves ``behavior.goal_sample`` None).
 
         Raises:
             DatasetError: a custom config for another image size.
@@ -147,8 +151,12 @@ class Founder:
                     f"the agent's world model takes {self._config.wm.image_size}-pixel images, "
                     f"the dataset has {image_size}"
                 )
-            return with_stage_steps(self._config, self.stage_steps)
-        return with_stage_steps(stage_preset(self.preset, image_size, self.seed), self.stage_steps)
+            config = self._config
+        else:
+            config = stage_preset(self.preset, image_size, self.seed)
+        # the domain's goal sampling (sampled for crafter and minedojo) unless set explicitly
+        behavior = for_domain(config.behavior, self.domain)
+        return with_stage_steps(replace(config, behavior=behavior), self.stage_steps)
 
     def pretrain(self, dataset: str | Path | OfflineDataset) -> Founder:
         """Run the pretraining stages that are not done yet (resuming partial ones).
@@ -231,31 +239,18 @@ class Founder:
         return f"Founder({self.domain!r}, {self.kind}, reward={self.reward!r}, {prompt})"
 
     def goal_embedding(self, prompt: str | np.ndarray) -> torch.Tensor:
-        """``(1, dim)`` VLM embedding of a text (through the aligner) or 8-frame video prompt.
+        """``(1, dim)`` VLM embedding of a text (through the aligner) or 8-frame video prompt
+        (:func:`~founder_gym.agents.prompt_goals.embed_prompt`; raises ``TypeError`` for
+        anything else)."""
+        return embed_prompt(self.vlm, prompt, self._load_aligner)
 
-        Raises:
-            TypeError: a prompt that is neither ``str`` nor a uint8 video array.
-        """
+    def _load_aligner(self) -> Any:
         from founder_gym.vlm.aligner import load_aligner
 
-        if isinstance(prompt, str):
-            if not prompt.strip():
-                raise ValueError("the text prompt is empty")
-            if self._aligner is None:
-                path = self._aligner_file or self.layout.aligner(self.vlm.identity)
-                self._aligner = load_aligner(path, self.vlm.identity)
-            with torch.no_grad():
-                text = self.vlm.embed_text([prompt])
-                return torch.nn.functional.normalize(self._aligner(text), dim=-1)
-        if isinstance(prompt, np.ndarray):
-            if prompt.ndim != 4:
-                raise ValueError(
-                    f"a video prompt must be uint8 (F, H, W, 3), got shape {prompt.shape}"
-                )
-            return self.vlm.embed_video(prompt[None])
-        raise TypeError(
-            f"a prompt must be a str or a uint8 (F, H, W, 3) array, got {type(prompt).__name__}"
-        )
+        if self._aligner is None:
+            path = self._aligner_file or self.layout.aligner(self.vlm.identity)
+            self._aligner = load_aligner(path, self.vlm.identity)
+        return self._aligner
 
     def learn_prompt(
         self,
@@ -275,11 +270,11 @@ class Founder:
         from founder_gym.behavior.train import train_behavior
         from founder_gym.grounding.train import load_mapping, load_states
         from founder_gym.methods.base import GoalContext
-        from founder_gym.worldmodel.checkpoint import load_world_model
+        from founder_gym.worldmodel.checkpoint import load_world_model, with_dataset_actions
 
         wm_run = self.layout.wm
-        wm = load_world_model(wm_run.root)
         states, dataset, _ = load_states(wm_run.root, self._dataset)
+        wm = with_dataset_actions(load_world_model(wm_run.root), dataset)
         mapping = load_mapping(wm_run.root, self.vlm.identity)
         embed = self.goal_embedding(prompt)
         config = self.config(wm.config.image_size).behavior
@@ -300,7 +295,6 @@ class Founder:
             "prompt": prompt if isinstance(prompt, str) else "<video>",
             "reward": self.reward,
             "vlm": self.vlm.identity,
-            "discrete": dataset.discrete,
             "from_universal": from_universal,
         }
         learner, _ = train_behavior(
@@ -325,7 +319,7 @@ class Founder:
             objective.goal,
             embed,
             config,
-            dataset.discrete,
+            wm.actions,
             objective.modules,
             out,
         )
@@ -334,18 +328,10 @@ class Founder:
         return self
 
     def _summarize_health(self) -> None:
-        """Every stage's health in one screen (:mod:`founder_gym.eval.doctor`): logged, and
-        printed when ``progress`` is on."""
-        from founder_gym.common import distributed
-        from founder_gym.common.health import format_health
-        from founder_gym.eval.doctor import run_health
+        """Every stage's health in one screen, logged (and printed with ``progress``)."""
+        from founder_gym.eval.doctor import summarize_run_health
 
-        if not self.layout.meta.is_file():
-            return
-        table = f"stage health of {self.run}\n{format_health(run_health(self.run))}"
-        logging.getLogger("founder_gym").info("%s", table)
-        if self.progress and distributed.is_main():  # one copy under torchrun
-            print(table)
+        summarize_run_health(self.layout, self.progress)
 
     def _set_parts(self, parts: FounderParts) -> None:
         self.parts = parts
@@ -363,7 +349,6 @@ class Founder:
             parts.learner.actor,
             goal_fn,
             parts.behavior.goal_every,
-            parts.discrete,
             self.seed,
         )
 
@@ -383,6 +368,13 @@ class Founder:
             return self.parts.mapping.goal(self.goal_embedding(prompt))
 
     # -- acting ---------------------------------------------------------------------------
+    @property
+    def action_spec(self) -> ActionSpec:
+        """The action space the policy acts in (evaluation checks it against the env's)."""
+        if self.parts is None:
+            raise RuntimeError("no policy yet: call learn(...) or Founder.load(...)")
+        return self.parts.actions
+
     def predict(
         self,
         observation: Any,

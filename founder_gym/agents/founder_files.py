@@ -2,7 +2,8 @@
 reads back (safetensors + JSON, every file checked)::
 
     AGENT/agent.json                format, domain, preset, reward, seed, prompt, VLM,
-                                    every module's config, where it was trained
+                                    every module's config, the action space (``actions``:
+                                    kind, nvec, start), where it was trained
     AGENT/world_model.safetensors   the world model
     AGENT/behavior.safetensors      actor, critics, normalisers
     AGENT/mapping.safetensors       Q(z | e) (goals for new samples)
@@ -24,7 +25,9 @@ from safetensors.torch import save_file
 
 from founder_gym.behavior.config import BehaviorConfig
 from founder_gym.behavior.learner import ImaginationLearner
+from founder_gym.behavior.train import recorded_actions
 from founder_gym.common import distributed
+from founder_gym.common.actions import ActionSpec
 from founder_gym.common.checkpoint_io import (
     config_from_dict,
     load_weights,
@@ -61,7 +64,7 @@ class FounderParts:
         goal: ``(1, G)`` what the policy is conditioned on.
         embedding: ``(1, E)`` the prompt's VLM embedding.
         behavior: the behaviour config the policy was trained with.
-        discrete: actions are indices.
+        actions: the action space (kind, slot sizes) the policy acts in.
         modules: the reward's trained modules by name (absent after a reload).
         behavior_dir: where it was trained (absent after a reload).
     """
@@ -72,7 +75,7 @@ class FounderParts:
     goal: torch.Tensor
     embedding: torch.Tensor
     behavior: BehaviorConfig
-    discrete: bool
+    actions: ActionSpec
     modules: dict[str, torch.nn.Module] | None = None
     behavior_dir: Path | None = None
 
@@ -117,7 +120,8 @@ def _write_agent(
         "world_model": {"model": asdict(parts.wm.config), "action_dim": parts.wm.action_dim},
         "mapping": {"embed_dim": parts.mapping.embed_dim, "config": asdict(parts.mapping.config)},
         "behavior": asdict(parts.behavior),
-        "discrete": parts.discrete,
+        "discrete": parts.actions.discrete,
+        "actions": parts.actions.to_dict(),
         "feat_size": parts.wm.config.feat_size,
     }
     full["trained_in"]["behavior"] = str(parts.behavior_dir) if parts.behavior_dir else None
@@ -165,14 +169,18 @@ def read_parts(path: str | Path, meta: dict[str, Any]) -> FounderParts:
     require_keys(meta["world_model"], ("model", "action_dim"), source)
     require_keys(meta["mapping"], ("embed_dim", "config"), source)
     wm_config = config_from_dict(WorldModelConfig, meta["world_model"]["model"], source)
-    wm = WorldModel(wm_config, int(meta["world_model"]["action_dim"]))
+    action_dim = int(meta["world_model"]["action_dim"])
+    try:
+        actions = recorded_actions(meta, action_dim, source)
+    except ValueError as error:
+        raise CheckpointError(str(error)) from error
+    wm = WorldModel(wm_config, action_dim, actions=actions)
     load_weights(wm, path / FILES["wm"])
     behavior = config_from_dict(BehaviorConfig, meta["behavior"], source)
     goals = read_weights(path / FILES["goal"])
     require_keys(goals, ("goal", "embedding"), path / FILES["goal"])
-    discrete = bool(meta["discrete"])
     learner = ImaginationLearner(
-        int(meta["feat_size"]), wm.action_dim, discrete, behavior, int(goals["goal"].shape[-1])
+        int(meta["feat_size"]), actions, behavior, int(goals["goal"].shape[-1])
     )
     load_weights(learner, path / FILES["learner"])
     mapping_config = config_from_dict(MappingConfig, meta["mapping"]["config"], source)
@@ -185,5 +193,5 @@ def read_parts(path: str | Path, meta: dict[str, Any]) -> FounderParts:
         goals["goal"],
         goals["embedding"],
         behavior,
-        discrete,
+        actions,
     )

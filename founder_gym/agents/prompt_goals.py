@@ -24,6 +24,29 @@ from founder_gym.grounding.mapping import MappingFunction
 Prompt = str | np.ndarray
 
 
+def embed_prompt(vlm: Any, prompt: Prompt, aligner: Callable[[], Any]) -> torch.Tensor:
+    """``(1, dim)`` VLM embedding of a text prompt (through the aligner ``aligner()``
+    returns, normalised) or of an 8-frame uint8 ``(F, H, W, 3)`` video prompt.
+
+    Raises:
+        ValueError: an empty text or a video of another rank.
+        TypeError: a prompt that is neither ``str`` nor a uint8 video array.
+    """
+    if isinstance(prompt, str):
+        if not prompt.strip():
+            raise ValueError("the text prompt is empty")
+        align = aligner()
+        with torch.no_grad():
+            return torch.nn.functional.normalize(align(vlm.embed_text([prompt])), dim=-1)
+    if isinstance(prompt, np.ndarray):
+        if prompt.ndim != 4:
+            raise ValueError(f"a video prompt must be uint8 (F, H, W, 3), got shape {prompt.shape}")
+        return vlm.embed_video(prompt[None])
+    raise TypeError(
+        f"a prompt must be a str or a uint8 (F, H, W, 3) array, got {type(prompt).__name__}"
+    )
+
+
 def prompt_key(prompt: Prompt) -> str:
     """A directory name for a prompt: its words (text) or a hash (video)."""
     if isinstance(prompt, str):

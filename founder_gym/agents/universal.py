@@ -52,14 +52,14 @@ def train_universal(
         ValueError: a method whose goal is not a world-model state.
     """
     from founder_gym.grounding.train import load_mapping, paired_states
-    from founder_gym.worldmodel.checkpoint import load_world_model
+    from founder_gym.worldmodel.checkpoint import load_world_model, with_dataset_actions
 
     objective = method.universal_reward(layout.wm)  # refuses WM-CLIP / GenRL first
     if dataset is None:
         from founder_gym.common.training_state import read_run_config
 
         dataset = OfflineDataset(read_run_config(layout.wm.root)["dataset"]["root"])
-    wm = load_world_model(layout.wm.root)
+    wm = with_dataset_actions(load_world_model(layout.wm.root), dataset)
     states, embed, frames, _ = paired_states(layout.wm.root, vlm_identity, dataset)
     mapping = load_mapping(layout.wm.root, vlm_identity)
     universal = config.universal
@@ -68,12 +68,10 @@ def train_universal(
     behavior = replace(config.behavior, steps=universal.steps, seed=seed)
     goals = DatasetGoals(states, universal, behavior.goal_sample, embed, mapping, frames)
     out = layout.universal(method.name, seed)
-    discrete = dataset.discrete
     meta = {
         "prompt": UNIVERSAL_PROMPT,
         "reward": method.name,
         "vlm": vlm_identity,
-        "discrete": discrete,
         "universal": asdict(universal),
     }
     feat = torch.zeros(1, wm.config.feat_size)
@@ -97,7 +95,7 @@ def train_universal(
         feat,
         torch.zeros(1, embed.shape[1]),
         learner.config,
-        discrete,
+        wm.actions,
         objective.modules,
         out,
     )

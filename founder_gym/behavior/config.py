@@ -14,7 +14,8 @@ gives no value for them, for lambda or for the optimiser. So:
   (``configs.yaml`` of danijar/dreamerv3, first release, January 2023).
 - from the FOUNDER paper: the goal is the mean of ``Q(z | e_g)`` in DMC and Kitchen and a
   sample in Minecraft, re-selected every 8 env steps at rollout (``goal_sample``,
-  ``goal_every``), and the temporal-distance rewards are normalised (``reward_norm``), all
+  ``goal_every``; :func:`for_domain` samples for the Minecraft-like domains of
+  :data:`SAMPLED_GOAL_DOMAINS` unless the setting is explicit), and the temporal-distance rewards are normalised (``reward_norm``), all
   in its appendix's implementation details; behaviour learning gets at most 50K gradient
   updates (100K in Minecraft), in its experiments section (the ``paper`` preset's
   ``steps``).
@@ -22,13 +23,16 @@ gives no value for them, for lambda or for the optimiser. So:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 from founder_gym.common.precision import check_precision
 from founder_gym.common.presets import choose
 
 REWARDS = ("temporal_distance", "cosine", "wm_clip")
+# Domains whose goals are sampled from Q(z | e_g) by default: the paper's Minecraft setting
+# (MineDojo) and Crafter, the Minecraft-like grid world.
+SAMPLED_GOAL_DOMAINS = ("crafter", "minedojo")
 
 
 @dataclass(frozen=True)
@@ -52,7 +56,10 @@ class BehaviorConfig:
         unimix: uniform mixture of the discrete actor.
         batch_size: start states (encoded dataset rows) per step.
         goal_sample: sample the goal from Q(z | e_g) per rollout and re-select it every
-            ``goal_every`` env steps (the paper's Minecraft choice); otherwise its mean.
+            ``goal_every`` env steps (the paper's Minecraft choice); False: its mean; None
+            (the default): the domain's choice, set by :func:`for_domain` (sampled for
+            :data:`SAMPLED_GOAL_DOMAINS`, the mean elsewhere; None left as it is acts as
+            the mean).
         goal_every: env steps between goal re-selections at rollout.
         steps, checkpoint_every, log_every, seed: training.
         precision: ``auto`` (bf16 autocast of the imagination and the actor/critic losses
@@ -78,7 +85,7 @@ class BehaviorConfig:
     max_std: float = 1.0
     unimix: float = 0.01
     batch_size: int = 256
-    goal_sample: bool = False
+    goal_sample: bool | None = None
     goal_every: int = 8
     steps: int = 2000
     checkpoint_every: int = 500
@@ -100,6 +107,10 @@ class BehaviorConfig:
             raise ValueError(f"BehaviorConfig.reward must be one of {REWARDS}, got {self.reward!r}")
         if not 0 < self.min_std < self.max_std:
             raise ValueError(f"need 0 < min_std < max_std, got {self.min_std}, {self.max_std}")
+        if self.goal_sample not in (None, True, False):
+            raise ValueError(
+                f"BehaviorConfig.goal_sample must be True, False or None, got {self.goal_sample!r}"
+            )
         if self.goal_every < 1 or self.critic_bins < 2:
             raise ValueError("goal_every must be >= 1 and critic_bins >= 2")
 
@@ -125,6 +136,14 @@ PRESETS: dict[str, BehaviorConfig] = {
         units=1024, layers=4, batch_size=1024, steps=50_000, checkpoint_every=5000
     ),
 }
+
+
+def for_domain(config: BehaviorConfig, domain: str) -> BehaviorConfig:
+    """``config`` with the domain's goal sampling where ``goal_sample`` is None (an explicit
+    True or False wins): sampled in :data:`SAMPLED_GOAL_DOMAINS`, the mean elsewhere."""
+    if config.goal_sample is not None:
+        return config
+    return replace(config, goal_sample=domain in SAMPLED_GOAL_DOMAINS)
 
 
 def preset(name: str, **overrides: Any) -> BehaviorConfig:

@@ -4,7 +4,8 @@ One step: start states ``(B,)`` from the encoded dataset, imagine ``H`` steps wi
 ``pi(a | z_t, z_g)``, reward each reached state (``-D(z_t, z_g)`` for FOUNDER, cosine to the
 goal for the ablation), lambda-returns from the slow critic, return normalisation by the
 5-95 percentile EMA. Continuous actors learn by backpropagating returns through the frozen
-world model's dynamics; discrete actors by REINFORCE with the critic as baseline.
+world model's dynamics; integer actors (``Discrete``, and ``MultiDiscrete`` with one
+categorical per slot) by REINFORCE with the critic as baseline.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from torch import nn
 from founder_gym.behavior.config import BehaviorConfig
 from founder_gym.behavior.networks import Actor, Critic, Moments, RunningStats, lambda_returns
 from founder_gym.common import distributed
+from founder_gym.common.actions import ActionSpec
 from founder_gym.common.precision import autocast
 from founder_gym.common.precision import resolve as resolve_precision
 from founder_gym.worldmodel.model import WorldModel
@@ -59,8 +61,8 @@ class ImaginationLearner(nn.Module):
 
     Args:
         feat_size: world-model feature size ``F``.
-        action_dim: ``A``.
-        discrete: one-hot actions.
+        actions: the action space (a plain int ``A`` is a box of that size); the actor's
+            actions are its model form, ``(N, A)``.
         config: behaviour settings.
         goal_size: size ``G`` of the goal vector (default ``F``: a goal state; WM-CLIP's
             goal is the prompt's VLM embedding).
@@ -69,8 +71,7 @@ class ImaginationLearner(nn.Module):
     def __init__(
         self,
         feat_size: int,
-        action_dim: int,
-        discrete: bool,
+        actions: ActionSpec | int,
         config: BehaviorConfig,
         goal_size: int | None = None,
     ) -> None:
@@ -78,7 +79,7 @@ class ImaginationLearner(nn.Module):
         self.config = config
         self.precision = resolve_precision(config.precision)
         self.goal_size = goal_size or feat_size
-        self.actor = Actor(feat_size + self.goal_size, action_dim, discrete, config)
+        self.actor = Actor(feat_size + self.goal_size, actions, config)
         self.critic = Critic(feat_size + self.goal_size, config)
         self.slow_critic = copy.deepcopy(self.critic)
         freeze(self.slow_critic)

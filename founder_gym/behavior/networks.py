@@ -2,7 +2,9 @@
 utilities of DreamerV3's actor-critic.
 
 Shapes: features ``(..., 2F)`` (state and goal features of size ``F`` each), actions
-``(..., A)`` in ``[-1, 1]`` (continuous) or one-hot (discrete).
+``(..., A)`` in the model form of :class:`~founder_gym.common.actions.ActionSpec`: in
+``[-1, 1]`` (``box``) or one one-hot per slot, concatenated (``discrete``: ``A = n``;
+``multi_discrete``: ``A = sum(nvec)``).
 """
 
 from __future__ import annotations
@@ -15,20 +17,31 @@ from torch import nn
 
 from founder_gym.behavior.config import BehaviorConfig
 from founder_gym.common import distributed
+from founder_gym.common.actions import ActionSpec
 from founder_gym.common.distributions import TwoHot
 from founder_gym.worldmodel.networks import goal_projection, mlp, split_forward
 
 
 class Actor(nn.Module):
-    """pi(a | z_t, z_g): tanh-squashed Gaussian (continuous) or unimix one-hot categorical
-    with straight-through samples (discrete)."""
+    """pi(a | z_t, z_g): tanh-squashed Gaussian (``box``), or a factorised unimix categorical,
+    one per slot, with straight-through one-hot samples (``discrete``: one slot;
+    ``multi_discrete``: ``K`` independent slots, log-probabilities and entropies summed).
 
-    def __init__(self, inp: int, action_dim: int, discrete: bool, config: BehaviorConfig) -> None:
+    Args:
+        inp: input size ``2F`` (or ``F + G``).
+        actions: the action space (a plain int ``A`` is a box of that size).
+        config: behaviour settings (sizes, std range, unimix).
+    """
+
+    def __init__(self, inp: int, actions: ActionSpec | int, config: BehaviorConfig) -> None:
         super().__init__()
-        self.discrete = discrete
-        self.action_dim = action_dim
+        if isinstance(actions, int):
+            actions = ActionSpec("box", (actions,))
+        self.actions = actions
+        self.discrete = actions.discrete
+        self.action_dim = actions.dim
         self.config = config
-        out = action_dim if discrete else 2 * action_dim
+        out = actions.dim if actions.discrete else 2 * actions.dim
         self.net = mlp(inp, config.units, config.layers, out)
 
     def forward(
@@ -38,12 +51,12 @@ class Actor(nn.Module):
         generator: torch.Generator | None = None,
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Returns ``(action (..., A), log_prob (...), entropy (...))`` for features
-        ``x`` ``(..., 2F)``; continuous actions carry gradients (reparameterised), discrete ones
-        straight-through.
+        ``x`` ``(..., 2F)``; continuous actions carry gradients (reparameterised), integer
+        ones straight-through (the one-hot's value, the probabilities' gradient).
 
         Args:
             x: ``(..., 2F)`` features.
-            deterministic: the mode (the tanh of the mean, or the most likely index).
+            deterministic: the mode (the tanh of the mean, or each slot's most likely index).
             generator: the RNG of the sample (on ``x``'s device); torch's global RNG when None.
         """
         return self._act(self.net(x), deterministic, generator)
@@ -64,24 +77,37 @@ class Actor(nn.Module):
         :meth:`goal_part` (a Linear over a concatenation is the sum of its halves)."""
         return self._act(split_forward(self.net, feat, goal_part), deterministic, generator)
 
+    def _slot(
+        self, logits: torch.Tensor, deterministic: bool, generator: torch.Generator | None
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """One categorical slot: logits ``(..., n)`` -> straight-through one-hot ``(..., n)``,
+        log-probability and entropy ``(...)``."""
+        n = logits.shape[-1]
+        probs = logits.softmax(-1)
+        probs = (1 - self.config.unimix) * probs + self.config.unimix / n
+        logp_all = probs.log()
+        if deterministic:
+            index = probs.argmax(-1)
+        else:
+            flat = probs.detach().reshape(-1, n)
+            index = torch.multinomial(flat, 1, generator=generator).reshape(probs.shape[:-1])
+        onehot = F.one_hot(index, n).to(probs.dtype)
+        action = onehot + probs - probs.detach()
+        return action, (logp_all * onehot).sum(-1), -(probs * logp_all).sum(-1)
+
     def _act(
         self, raw: torch.Tensor, deterministic: bool, generator: torch.Generator | None
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         c = self.config
         if self.discrete:
-            probs = raw.softmax(-1)
-            probs = (1 - c.unimix) * probs + c.unimix / self.action_dim
-            logp_all = probs.log()
-            if deterministic:
-                index = probs.argmax(-1)
-            else:
-                flat = probs.detach().reshape(-1, self.action_dim)
-                index = torch.multinomial(flat, 1, generator=generator).reshape(probs.shape[:-1])
-            onehot = F.one_hot(index, self.action_dim).to(probs.dtype)
-            action = onehot + probs - probs.detach()
-            logp = (logp_all * onehot).sum(-1)
-            entropy = -(probs * logp_all).sum(-1)
-            return action, logp, entropy
+            slots = [
+                self._slot(logits, deterministic, generator)
+                for logits in raw.split(self.actions.nvec, -1)
+            ]
+            if len(slots) == 1:
+                return slots[0]
+            actions, logps, ents = zip(*slots, strict=True)
+            return torch.cat(actions, -1), torch.stack(logps).sum(0), torch.stack(ents).sum(0)
         mean, raw_std = raw.chunk(2, -1)
         std = (c.max_std - c.min_std) * torch.sigmoid(raw_std + 2.0) + c.min_std
         if deterministic:

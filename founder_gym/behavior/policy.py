@@ -17,7 +17,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 
 from founder_gym.behavior.networks import Actor
 from founder_gym.worldmodel.model import WorldModel
@@ -49,7 +48,6 @@ class GoalPolicy:
         goal_fn: ``(n, generator) -> (n, F)`` goals (mean or sampled); None for a universal
             policy, whose goals come with each :meth:`act` call.
         goal_every: steps between goal re-selections.
-        discrete: actions are indices (returned as ints) rather than vectors.
         seed: seed of the goal, latent and action samples: one ``torch.Generator`` draws
             them all, so a stochastic rollout depends on the seed and the inputs only,
             never on torch's global RNG.
@@ -61,12 +59,16 @@ class GoalPolicy:
         actor: Actor,
         goal_fn: GoalFn | None,
         goal_every: int,
-        discrete: bool = False,
         seed: int = 0,
     ) -> None:
+        if actor.action_dim != wm.action_dim:
+            raise ValueError(
+                f"the actor's actions ({actor.actions.describe()}) do not fit the world "
+                f"model's action size {wm.action_dim}"
+            )
         self.wm, self.actor, self.goal_fn = wm.eval(), actor.eval(), goal_fn
         self.goal_every = goal_every
-        self.discrete = discrete
+        self.actions = actor.actions
         self.generator = torch.Generator().manual_seed(seed)
 
     def initial_state(self, n: int) -> PolicyState:
@@ -116,6 +118,9 @@ class GoalPolicy:
     ) -> tuple[np.ndarray, PolicyState]:
         """Actions for uint8 ``(N, S, S, 3)`` images; returns ``(actions, next state)``.
 
+        Actions are the env's raw form: float32 ``(N, A)`` (``Box``), int64 ``(N,)``
+        (``Discrete``) or int64 ``(N, K)`` (``MultiDiscrete``).
+
         ``deterministic``: the actor's mode and the posterior's mode (no sampling at all).
         ``goals``: each env's goal (a universal policy); an env whose key differs from the
         state's gets a new goal now, whatever its step."""
@@ -156,18 +161,12 @@ class GoalPolicy:
             deterministic=deterministic,
             generator=self.generator,
         )
-        action = action.detach()
-        if self.discrete:
-            index = action.argmax(-1)
-            out = index.numpy()
-            onehot = F.one_hot(index, self.wm.action_dim).float().numpy()
-        else:
-            out = action.numpy().astype(np.float32)
-            onehot = out
+        out = self.actions.from_model(action.detach().numpy())
+        model_action = self.actions.to_model(out)  # exact one-hots (no straight-through residue)
         next_state = (
             post.deter.numpy(),
             post.stoch.detach().numpy(),
-            onehot,
+            model_action,
             steps + 1,
             goal,
             keys,

@@ -26,6 +26,7 @@ from founder_gym.behavior.learner import (
     start_states,
 )
 from founder_gym.common import distributed
+from founder_gym.common.actions import ActionSpec
 from founder_gym.common.checkpoint_io import (
     config_from_dict,
     load_weights,
@@ -78,6 +79,24 @@ def fixed_goal(goal: torch.Tensor) -> GoalFn:
     return fn
 
 
+def recorded_actions(meta: dict[str, Any], action_dim: int, source: object) -> ActionSpec:
+    """The action space a behaviour or agent record names: its ``actions`` entry, else
+    (records written before action kinds) its ``discrete`` flag over ``action_dim``.
+
+    Raises:
+        ValueError: an unreadable ``actions`` entry, or one whose size is not ``action_dim``.
+    """
+    if "actions" in meta:
+        actions = ActionSpec.from_dict(meta["actions"], source)
+        if actions.dim != action_dim:
+            raise ValueError(
+                f"{source}: actions {actions.describe()} of size {actions.dim}, the world "
+                f"model takes {action_dim}"
+            )
+        return actions
+    return ActionSpec("discrete" if meta.get("discrete") else "box", (action_dim,))
+
+
 def train_behavior(
     out: str | Path,
     wm: WorldModel,
@@ -101,7 +120,8 @@ def train_behavior(
         goal_fn: ``(batch, generator) -> (batch, F)`` goals (one prompt's).
         reward_fn: ``(feat (N, H, F), goal (N, F)) -> (N, H)``.
         config: behaviour settings.
-        meta: what ``config.json`` records besides the config (prompt, reward, VLM).
+        meta: what ``config.json`` records besides the config (prompt, reward, VLM); the
+            action space (``actions``) is the world model's and is added here.
         goal_tensors: saved as ``goal.safetensors``.
         resume: continue from ``out``'s checkpoint.
         row_goals: in place of ``goal_fn``, a goal per start row (the universal policy's
@@ -131,9 +151,8 @@ def train_behavior(
     torch.manual_seed(config.seed)
     probe = torch.Generator().manual_seed(0)
     one = row_goals(torch.zeros(1, dtype=torch.long), probe)
-    learner = ImaginationLearner(
-        states.feat_size, wm.action_dim, meta.get("discrete", False), config, int(one.shape[-1])
-    )
+    meta = {**meta, "actions": wm.actions.to_dict(), "discrete": wm.actions.discrete}
+    learner = ImaginationLearner(states.feat_size, wm.actions, config, int(one.shape[-1]))
     if init is not None and not resume:
         learner.load_state_dict(init)
     settings = LoopSettings(
@@ -176,15 +195,15 @@ def train_behavior(
 def load_behavior(
     out: str | Path, feat_size: int, action_dim: int
 ) -> tuple[ImaginationLearner, dict[str, Any], dict[str, torch.Tensor]]:
-    """A trained policy: the learner (eval mode), its ``config.json`` and goal tensors."""
+    """A trained policy: the learner (eval mode), its ``config.json`` and goal tensors
+    (its action space from the record, of the world model's size ``action_dim``)."""
     out = Path(out)
     meta = read_run_config(out)
     read_state(out)
     config = config_from_dict(BehaviorConfig, meta.get("config"), out / CONFIG_FILE)
     goals = read_weights(out / GOAL_FILE)
     require_keys(goals, ("goal",), out / GOAL_FILE)
-    learner = ImaginationLearner(
-        feat_size, action_dim, meta.get("discrete", False), config, int(goals["goal"].shape[-1])
-    )
+    actions = recorded_actions(meta, action_dim, out / CONFIG_FILE)
+    learner = ImaginationLearner(feat_size, actions, config, int(goals["goal"].shape[-1]))
     load_weights(learner, out / CHECKPOINT_DIR / WEIGHTS_FILE)
     return learner.eval(), meta, goals

@@ -10,9 +10,9 @@ each source already holds and collects only the rest.
   noise (:mod:`founder_gym.data.expert_rollout`); ``train_experts`` first trains the
   domain's RL experts on the state into ``DATASET/experts/runs/`` (resumable) and records
   from their snapshots.
-- ``explore`` parts train an RND-rewarded SAC while recording; its checkpoint,
-  ``experts/{task}-explore.safetensors`` with its ``.json`` record, is read weights-only
-  (see :func:`founder_gym.data.policies.save_sb3_expert`; a legacy ``.zip`` there is never
+- ``explore`` parts train an RND-rewarded SAC (PPO for integer actions) while recording;
+  its checkpoint, ``experts/{task}-explore.safetensors`` with its ``.json`` record, is
+  read weights-only (see :func:`founder_gym.data.policies.save_sb3_expert`; a legacy ``.zip`` there is never
   unpickled).
 """
 

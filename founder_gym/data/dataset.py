@@ -3,6 +3,11 @@
 Step convention for training (DreamerV3's): step ``t`` of an episode holds the image
 ``o_t``, the action that led to it (``a_{t-1}``, zeros at ``t = 0``), ``is_first``,
 ``is_last`` and ``is_terminal``. An episode of ``N`` transitions has ``N + 1`` steps.
+
+Actions: :meth:`OfflineDataset.actions` gives them raw, as stored (float32 ``(N, A)``,
+int64 ``(N,)`` or int64 ``(N, K)``); :meth:`OfflineDataset.steps` gives the model form
+(float32 ``(L, A)``: one-hot per slot for integer actions, ``A = sum(nvec)``; see
+:class:`~founder_gym.common.actions.ActionSpec`).
 """
 
 from __future__ import annotations
@@ -16,6 +21,7 @@ import numpy as np
 import pyarrow as pa
 from minari.serialization import deserialize_space
 
+from founder_gym.common.actions import ActionSpec
 from founder_gym.data.storage import (
     DATA_DIR,
     EPISODE_FILE,
@@ -50,11 +56,13 @@ class OfflineDataset:
             raise DatasetError(f"{meta_path}: not a founder-gym dataset of format {FORMAT_VERSION}")
         self.domain: str = founder["domain"]
         self.image_size: int = int(founder["image_size"])
-        self.action_space: gym.Space = deserialize_space(self.metadata["action_space"])
-        self.discrete = isinstance(self.action_space, gym.spaces.Discrete)
-        self.action_dim = (
-            int(self.action_space.n) if self.discrete else int(self.action_space.shape[0])
-        )
+        try:
+            self.action_space: gym.Space = deserialize_space(self.metadata["action_space"])
+            self.action_spec = ActionSpec.from_space(self.action_space)
+        except (KeyError, TypeError, ValueError) as error:
+            raise DatasetError(f"{meta_path}: unreadable action space ({error})") from error
+        self.discrete = self.action_spec.discrete
+        self.action_dim = self.action_spec.dim
         count = int(self.metadata["total_episodes"])
         self.episode_meta = [read_json(self.data / str(i) / METADATA_FILE) for i in range(count)]
         self.lengths = np.array([int(m["total_steps"]) for m in self.episode_meta], np.int64)
@@ -70,9 +78,14 @@ class OfflineDataset:
         return int(self.lengths.sum())
 
     def check_compatible(
-        self, domain: str, image_size: int | None = None, action_dim: int | None = None
+        self,
+        domain: str,
+        image_size: int | None = None,
+        action_dim: int | None = None,
+        actions: ActionSpec | None = None,
     ) -> None:
-        """Raise :class:`DatasetError` when the dataset does not fit an agent's domain."""
+        """Raise :class:`DatasetError` when the dataset does not fit an agent's domain, image
+        size, model action size or action space (``actions``: kind, sizes and start)."""
         where = self.data / METADATA_FILE
         if domain != self.domain:
             raise DatasetError(
@@ -85,6 +98,12 @@ class OfflineDataset:
         if action_dim is not None and action_dim != self.action_dim:
             raise DatasetError(
                 f"{where}: action dimension {self.action_dim}, the agent expects {action_dim}"
+            )
+        if actions is not None and actions != self.action_spec:
+            raise DatasetError(
+                f"{where}: actions {self.action_spec.describe()} (start "
+                f"{list(self.action_spec.start)}), the agent's are {actions.describe()} "
+                f"(start {list(actions.start)})"
             )
 
     def _table(self, index: int) -> pa.Table:
@@ -121,16 +140,27 @@ class OfflineDataset:
         return values.reshape(len(flat), size, size, 3)
 
     def actions(self, index: int) -> np.ndarray:
-        """Taken actions ``a_0 .. a_{N-1}``: float32 ``(N, A)`` or int64 ``(N,)``."""
+        """Taken actions ``a_0 .. a_{N-1}``, raw as stored: float32 ``(N, A)`` (``Box``),
+        int64 ``(N,)`` (``Discrete``) or int64 ``(N, K)`` (``MultiDiscrete``).
+
+        Raises:
+            DatasetError: stored actions that do not fit the dataset's action space.
+        """
         column = self._column(index, "actions")
-        if self.discrete:
-            return column.to_numpy(zero_copy_only=False)[:-1].astype(np.int64)
-        values = column.values.to_numpy(zero_copy_only=False).reshape(len(column), -1)
-        if values.shape[1] != self.action_dim:
-            raise DatasetError(
-                f"{self.data / str(index) / EPISODE_FILE}: actions of dimension {values.shape[1]}, expected {self.action_dim}"
-            )
-        return values[:-1]
+        spec = self.action_spec
+        where = self.data / str(index) / EPISODE_FILE
+        if spec.kind == "discrete":
+            values = column.to_numpy(zero_copy_only=False)
+        else:
+            values = column.values.to_numpy(zero_copy_only=False).reshape(len(column), -1)
+        try:
+            return spec.validate(values[:-1], where)
+        except ValueError as error:
+            raise DatasetError(str(error)) from error
+
+    def model_actions(self, index: int) -> np.ndarray:
+        """Taken actions in the model form, float32 ``(N, A)`` (one-hot per slot)."""
+        return self.action_spec.to_model(self.actions(index))
 
     def privileged(self, index: int) -> dict[str, np.ndarray]:
         """Privileged data (never for FOUNDER's training): ``state``, ``reward/{task}``, ``success/{task}``."""
@@ -151,8 +181,9 @@ class OfflineDataset:
         """Steps ``start .. start + length - 1`` of one episode, in the training convention.
 
         Returns:
-            ``image`` uint8 ``(L, S, S, 3)``, ``action`` float32 ``(L, A)`` (discrete actions
-            one-hot), ``is_first``, ``is_last``, ``is_terminal`` bool ``(L,)``.
+            ``image`` uint8 ``(L, S, S, 3)``, ``action`` float32 ``(L, A)`` (integer actions
+            one-hot per slot, ``A = sum(nvec)``), ``is_first``, ``is_last``,
+            ``is_terminal`` bool ``(L,)``.
         """
         n = int(self.lengths[index])
         length = n + 1 - start if length is None else length
@@ -161,14 +192,10 @@ class OfflineDataset:
                 f"steps {start}..{start + length - 1} outside episode {index} of {n + 1} steps"
             )
         rows = np.arange(start, start + length)
-        taken = self.actions(index)
+        taken = self.model_actions(index)
         previous = np.zeros((length, self.action_dim), np.float32)
         has_prev = rows > 0
-        prev_actions = taken[rows[has_prev] - 1]
-        if self.discrete:
-            previous[np.nonzero(has_prev)[0], prev_actions] = 1.0
-        else:
-            previous[has_prev] = prev_actions
+        previous[has_prev] = taken[rows[has_prev] - 1]
         terminated = bool(self.episode_terminated(index))
         return {
             "image": np.asarray(self.images(index)[start : start + length]),

@@ -22,7 +22,8 @@ class Episode:
 
     Attributes:
         images: uint8 ``(N + 1, S, S, 3)``.
-        actions: ``(N, A)`` float32 for continuous actions, ``(N,)`` int64 for discrete.
+        actions: as the env took them: float32 ``(N, A)`` for a ``Box``, int64 ``(N,)`` for a
+            ``Discrete``, int64 ``(N, K)`` for a ``MultiDiscrete`` of ``K`` slots.
         terminated: whether the episode ended in a terminal state (not a time limit).
         states: float32 ``(N + 1, D)`` privileged simulator features.
         task_rewards: task name -> float32 ``(N + 1,)`` ground-truth rewards.

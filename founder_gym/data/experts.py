@@ -62,10 +62,19 @@ def sb3_policy_weights(path: Path) -> dict[str, torch.Tensor]:
 
 
 def sb3_algorithm(space: gym.Space) -> tuple[str, Any]:
-    """``("ppo", PPO)`` for a discrete action space, else ``("sac", SAC)``."""
+    """``("ppo", PPO)`` for an integer action space (``Discrete``, ``MultiDiscrete``: SAC
+    takes only boxes), ``("sac", SAC)`` for a ``Box``.
+
+    Raises:
+        TypeError: another kind of space.
+    """
     from stable_baselines3 import PPO, SAC
 
-    return ("ppo", PPO) if isinstance(space, gym.spaces.Discrete) else ("sac", SAC)
+    if isinstance(space, (gym.spaces.Discrete, gym.spaces.MultiDiscrete)):
+        return "ppo", PPO
+    if isinstance(space, gym.spaces.Box):
+        return "sac", SAC
+    raise TypeError(f"no expert algorithm for action space {space}")
 
 
 def _optimizers(model: Any, name: str) -> dict[str, torch.optim.Optimizer]:

@@ -43,7 +43,8 @@ class PolicyConfig:
 
     Attributes:
         correlation: AR(1) coefficient of random continuous actions (0: white noise); for
-            discrete actions, the probability of repeating the previous action.
+            integer actions, the probability of repeating the previous action (of each
+            slot, independently, for multi-discrete actions).
         noise_scale: standard deviation of the random actions before clipping to [-1, 1].
         rnd_dim: output size of the random-network-distillation target.
         rnd_hidden: hidden width of the RND networks.
@@ -73,6 +74,7 @@ class CorrelatedRandomPolicy:
 
     Continuous: ``a_t = clip(rho * a_{t-1} + sqrt(1 - rho^2) * N(0, scale^2))``.
     Discrete: repeat the previous action with probability ``rho``, else draw uniformly.
+    MultiDiscrete: the same per slot, independently (int64 ``(K,)``).
     """
 
     def __init__(self, space: gym.Space, correlation: float, scale: float, seed: int) -> None:
@@ -92,8 +94,15 @@ class CorrelatedRandomPolicy:
         """The next action."""
         if isinstance(self.space, gym.spaces.Discrete):
             if self._last is None or self.rng.random() >= self.rho:
-                self._last = int(self.rng.integers(self.space.n))
+                self._last = int(self.space.start + self.rng.integers(self.space.n))
             return self._last
+        if isinstance(self.space, gym.spaces.MultiDiscrete):
+            fresh = self.space.start + self.rng.integers(0, self.space.nvec)
+            if self._last is not None:
+                keep = self.rng.random(self.space.nvec.shape) < self.rho
+                fresh = np.where(keep, self._last, fresh)
+            self._last = fresh.astype(np.int64)
+            return self._last.copy()
         noise = self.rng.normal(0.0, self.scale, self.space.shape)
         if self._last is None:
             value = noise
@@ -213,8 +222,9 @@ def run_sb3(
     intrinsic: bool,
     on_checkpoint: Callable[[Path], None] | None = None,
 ) -> Path:
-    """Train SAC (continuous) or PPO (discrete) online on the privileged state while the
-    recorder keeps every transition of the run (the training buffer, random to expert).
+    """Train SAC (``Box``) or PPO (``Discrete``, ``MultiDiscrete``) online on the privileged
+    state while the recorder keeps every transition of the run (the training buffer,
+    random to expert).
 
     Args:
         env: the recorded env.

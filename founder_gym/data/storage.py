@@ -9,8 +9,9 @@ A dataset directory ``DIR`` holds ``DIR/data/``, a Minari dataset that ``minari`
   ``jpeg_encoding=False``: lossless uint8 pixels) plus a ``founder`` entry (domain, image
   size, format version).
 - ``data/{id}/part-0.arrow``: one episode as an uncompressed Arrow IPC file with ``N + 1``
-  rows: ``observations.image`` (uint8 ``S*S*3`` per row), ``actions`` (the last row is
-  padding), ``rewards`` (all zero: the dataset is reward-free), ``terminations``,
+  rows: ``observations.image`` (uint8 ``S*S*3`` per row), ``actions`` (exactly as the env
+  took them: float32 ``A`` per row for a ``Box``, one int64 for a ``Discrete``, int64 ``K``
+  per row for a ``MultiDiscrete`` of ``K`` slots; the last row is padding), ``rewards`` (all zero: the dataset is reward-free), ``terminations``,
   ``truncations`` and ``infos`` (``is_first``, ``is_last``, ``is_terminal`` and the
   privileged ``privileged/state``, ``privileged/reward/{task}``,
   ``privileged/success/{task}``).
@@ -36,6 +37,7 @@ import numpy as np
 import pyarrow as pa
 from minari.serialization import deserialize_space, serialize_space
 
+from founder_gym.common.actions import ActionSpec
 from founder_gym.data.episode import Episode
 
 FORMAT_VERSION = 1
@@ -93,13 +95,11 @@ def encode_episode(episode: Episode, action_space: gym.Space) -> pa.Table:
     """The Arrow table of one episode (``N + 1`` rows, Minari's column layout)."""
     n = episode.length
     observations = pa.StructArray.from_arrays([_fixed_list(episode.images)], names=["image"])
-    if isinstance(action_space, gym.spaces.Discrete):
-        actions = pa.array(np.pad(episode.actions.astype(np.int64), (0, 1)))
-    else:
-        padded = np.concatenate(
-            [episode.actions, np.zeros((1, *episode.actions.shape[1:]), np.float32)]
-        )
-        actions = _fixed_list(padded.astype(np.float32))
+    spec = ActionSpec.from_space(action_space)
+    taken = spec.validate(episode.actions)
+    pad = np.asarray(spec.start if spec.discrete else 0, spec.raw_dtype)  # a valid action
+    padded = np.concatenate([taken, np.broadcast_to(pad, (1, *spec.raw_shape))])
+    actions = pa.array(padded) if spec.kind == "discrete" else _fixed_list(padded)
     terminations = np.zeros(n + 1, bool)
     truncations = np.zeros(n + 1, bool)
     terminations[n - 1] = episode.terminated
@@ -151,6 +151,7 @@ class DatasetWriter:
         self.data = self.root / DATA_DIR
         self.metadata = metadata
         self.action_space = action_space
+        self.actions = ActionSpec.from_space(action_space)
 
     @classmethod
     def open(
@@ -160,9 +161,14 @@ class DatasetWriter:
 
         Raises:
             DatasetError: an existing dataset of another domain, image size or action space
-                (nothing on disk is changed then).
+                (nothing on disk is changed then), or an action space of a kind the
+                datasets do not store.
         """
         root = Path(root)
+        try:
+            ActionSpec.from_space(action_space)
+        except TypeError as error:
+            raise DatasetError(f"{root}: {error}") from error
         data = root / DATA_DIR
         obs_space, act_space = dataset_spaces(image_size, action_space)
         meta_path = data / METADATA_FILE
@@ -225,7 +231,8 @@ class DatasetWriter:
         """Check an episode against the dataset's spaces.
 
         Raises:
-            DatasetError: wrong image shape or action dimension.
+            DatasetError: wrong image shape, action shape or an action outside the space
+                (the message names the value).
         """
         episode.validate()
         size = self.metadata["founder"]["image_size"]
@@ -233,12 +240,10 @@ class DatasetWriter:
             raise DatasetError(
                 f"{self.root}: images of shape {episode.images.shape[1:]}, dataset stores {(size, size, 3)}"
             )
-        space = self.action_space
-        expected = () if isinstance(space, gym.spaces.Discrete) else space.shape
-        if episode.actions.shape[1:] != expected:
-            raise DatasetError(
-                f"{self.root}: actions of shape {episode.actions.shape[1:]}, dataset stores {expected}"
-            )
+        try:
+            self.actions.validate(episode.actions, f"{self.root}: episode {episode.source}")
+        except ValueError as error:
+            raise DatasetError(str(error)) from error
 
     def write(self, episode: Episode) -> int:
         """Append one finished episode; return its id."""

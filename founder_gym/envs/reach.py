@@ -1,7 +1,11 @@
 """``reach``: a fast toy task family (a point in a 2D arena, drawn with numpy).
 
 The point starts uniformly in the arena ``[-1, 1]^2`` and moves by ``SPEED * clip(action)``
-per step (actions in [-1, 1]^2), staying inside the arena. The image shows the point, never
+per step (actions in [-1, 1]^2), staying inside the arena. ``actions=`` picks the action
+space (:data:`ACTION_KINDS`): ``"box"`` (default, ``Box(-1, 1, (2,))``), ``"discrete"``
+(``Discrete(5)``: stay, up, down, left, right, each a full-speed step along one axis) or
+``"multi_discrete"`` (``MultiDiscrete([3, 3])``: per axis x, y, 0 = minus, 1 = still,
+2 = plus). The image shows the point, never
 the target, so the goal must come from the prompt. Each id has a fixed target; the
 ground-truth reward is minus the Euclidean distance to it, whatever prompt the agent is
 told. ``y`` points up: "top left" is ``(-0.7, 0.7)``.
@@ -39,6 +43,10 @@ BACKGROUND = (40, 44, 52)
 FLOOR = (70, 90, 110)
 POINT_COLOR = (250, 180, 60)
 BORDER_PX = 2
+ACTION_KINDS = ("box", "discrete", "multi_discrete")
+# Discrete(5): the move of each index (stay, up, down, left, right), in units of SPEED.
+DISCRETE_MOVES = np.array([[0, 0], [0, 1], [0, -1], [-1, 0], [1, 0]], np.float64)
+AXIS_CHOICES = 3  # MultiDiscrete per axis: index - 1 in {-1, 0, +1}
 
 
 class ReachEnv(PromptEnv):
@@ -53,6 +61,7 @@ class ReachEnv(PromptEnv):
             (data collection; privileged).
         point_radius: radius of the drawn point, in arena units (a larger point is easier
             to see at small image sizes).
+        actions: ``"box"``, ``"discrete"`` or ``"multi_discrete"`` (see the module).
     """
 
     def __init__(
@@ -63,12 +72,21 @@ class ReachEnv(PromptEnv):
         render_mode: str | None = None,
         all_tasks: bool = False,
         point_radius: float = POINT_RADIUS,
+        actions: str = "box",
     ) -> None:
         if target not in TARGETS:
             raise ValueError(f"unknown reach target {target!r}; known: {sorted(TARGETS)}")
+        if actions not in ACTION_KINDS:
+            raise ValueError(f"actions must be one of {ACTION_KINDS}, got {actions!r}")
+        self.action_kind = actions
+        space: spaces.Space = spaces.Box(-1.0, 1.0, (2,), np.float32)
+        if actions == "discrete":
+            space = spaces.Discrete(len(DISCRETE_MOVES))
+        elif actions == "multi_discrete":
+            space = spaces.MultiDiscrete([AXIS_CHOICES, AXIS_CHOICES])
         super().__init__(
             f"reach-{target}",
-            spaces.Box(-1.0, 1.0, (2,), np.float32),
+            space,
             state_dim=2,
             image_size=image_size,
             prompt=prompt,
@@ -98,8 +116,16 @@ class ReachEnv(PromptEnv):
         self.position = self.np_random.uniform(-1.0, 1.0, size=2)
         self._t = 0
 
-    def _step_world(self, action: np.ndarray) -> tuple[float, bool, bool, dict[str, Any]]:
-        self.position = np.clip(self.position + SPEED * np.clip(action, -1.0, 1.0), -1.0, 1.0)
+    def move(self, action: Any) -> np.ndarray:
+        """The ``(2,)`` move of an action of the env's space, in [-1, 1] per axis."""
+        if self.action_kind == "discrete":
+            return DISCRETE_MOVES[int(action)]
+        if self.action_kind == "multi_discrete":
+            return np.asarray(action, np.float64) - (AXIS_CHOICES // 2)
+        return np.clip(action, -1.0, 1.0)
+
+    def _step_world(self, action: Any) -> tuple[float, bool, bool, dict[str, Any]]:
+        self.position = np.clip(self.position + SPEED * self.move(action), -1.0, 1.0)
         self._t += 1
         distance = float(np.linalg.norm(self.position - self.target))
         info: dict[str, Any] = {"distance": distance}
@@ -120,6 +146,19 @@ class ReachEnv(PromptEnv):
     def _state(self) -> np.ndarray:
         return self.position.astype(np.float32)
 
-    def expert_action(self) -> np.ndarray:
-        """The scripted expert: straight at the target at full speed, ``(2,)`` float32."""
-        return np.clip((self.target - self.position) / SPEED, -1.0, 1.0).astype(np.float32)
+    def expert_action(self) -> Any:
+        """The scripted expert, in the env's action space: straight at the target at full
+        speed (``(2,)`` float32); with integer actions, a step along the axis farther from
+        the target (``Discrete``) or along both axes that are off by over half a step."""
+        wanted = np.clip((self.target - self.position) / SPEED, -1.0, 1.0)
+        if self.action_kind == "box":
+            return wanted.astype(np.float32)
+        steps = np.where(np.abs(wanted) > 0.5, np.sign(wanted), 0.0)
+        if self.action_kind == "multi_discrete":
+            return (steps + AXIS_CHOICES // 2).astype(np.int64)
+        if not steps.any():
+            return 0
+        axis = int(np.argmax(np.abs(wanted)))
+        move = np.zeros(2)
+        move[axis] = steps[axis]
+        return int(np.flatnonzero((move == DISCRETE_MOVES).all(1))[0])

@@ -124,3 +124,19 @@ def run_health(run: str | Path) -> list[StageHealth]:
         f"{root} is not a run: neither a FOUNDER run ({layout.meta.name}) nor a world-model "
         f"run ({CONFIG_FILE} and {CHECKPOINT_DIR}/)"
     )
+
+
+def summarize_run_health(layout: RunLayout, progress: bool) -> None:
+    """Every stage's health of a FOUNDER run in one screen: logged to ``founder_gym``, and
+    printed when ``progress`` is on (one copy under torchrun)."""
+    import logging
+
+    from founder_gym.common import distributed
+    from founder_gym.common.health import format_health
+
+    if not layout.meta.is_file():
+        return
+    table = f"stage health of {layout.root}\n{format_health(run_health(layout.root))}"
+    logging.getLogger("founder_gym").info("%s", table)
+    if progress and distributed.is_main():
+        print(table)

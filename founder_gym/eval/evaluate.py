@@ -137,7 +137,8 @@ def evaluate(
 
     Raises:
         ValueError: ``n_episodes < 1``, an unknown env id, a prompt list of another length,
-            or a policy whose observation space fits none of the env's keys.
+            a policy whose observation space fits none of the env's keys, or one whose
+            action space (its ``action_spec``, when it has one) is not the env's.
     """
     if n_episodes < 1:
         raise ValueError(f"n_episodes must be >= 1, got {n_episodes}")
@@ -146,6 +147,7 @@ def evaluate(
     kwargs = dict(env_kwargs or {})
     prompts = episode_prompts(prompt, n_episodes)
     envs = gym.vector.SyncVectorEnv([_env_factory(env_id, kwargs, p) for p in prompts])
+    check_policy_actions(policy, envs.single_action_space, env_id)
     if observation_fn is None:
         observation_fn = observation_adapter(policy, envs.single_observation_space)
     obs, _ = envs.reset(seed=[seed + i for i in range(n_episodes)])
@@ -206,6 +208,16 @@ def evaluate(
         "final_state": final_state.tolist(),
         "prompt": [_shown(p) for p in prompts],
     }
+
+
+def check_policy_actions(policy: Any, space: gym.Space, env_id: str) -> None:
+    """Raise ``ValueError`` when ``policy.action_spec`` (agents that have one, such as
+    :class:`~founder_gym.agents.founder.Founder`) is not the action space of the env."""
+    from founder_gym.common.actions import ActionSpec, check_same
+
+    found = getattr(policy, "action_spec", None)
+    if isinstance(found, ActionSpec):
+        check_same(ActionSpec.from_space(space), found, env_id, "the policy")
 
 
 def _shown(prompt: Prompt | None) -> str | None:

@@ -18,10 +18,11 @@ from __future__ import annotations
 import hashlib
 from dataclasses import asdict
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import torch
 
+from founder_gym.common.actions import ActionSpec
 from founder_gym.common.checkpoint_io import load_weights
 from founder_gym.common.errors import CheckpointError
 from founder_gym.common.training_state import CHECKPOINT_DIR, WEIGHTS_FILE, read_state
@@ -30,6 +31,9 @@ from founder_gym.worldmodel.config import (
     WorldModelConfig,
     model_config_from_dict,
 )
+
+if TYPE_CHECKING:
+    from founder_gym.worldmodel.model import WorldModel
 
 
 def read_run_config(run: str | Path) -> dict[str, Any]:
@@ -62,9 +66,43 @@ def load_world_model(run: str | Path, device: str | torch.device = "cpu") -> Any
     read_state(run)
     model_config: WorldModelConfig = model_config_from_dict(config["model"])
     # Inference runs in what this machine does fastest, whatever the run trained in.
-    model = WorldModel(model_config, int(config["action_dim"]), "auto")
+    model = WorldModel(model_config, int(config["action_dim"]), "auto", run_actions(run, config))
     load_weights(model, run / CHECKPOINT_DIR / WEIGHTS_FILE)
     return model.to(device).eval()
+
+
+def run_actions(run: Path, config: dict[str, Any]) -> ActionSpec | None:
+    """The action space a run's dataset had (None for runs recorded before action kinds).
+
+    Raises:
+        CheckpointError: an unreadable action record.
+    """
+    record = (config.get("dataset") or {}).get("actions")
+    if record is None:
+        return None
+    try:
+        return ActionSpec.from_dict(record, run / "config.json")
+    except ValueError as error:
+        raise CheckpointError(str(error)) from error
+
+
+def with_dataset_actions(model: WorldModel, dataset: Any) -> WorldModel:
+    """``model`` acting in the action space of ``dataset`` (an ``OfflineDataset``): a run
+    recorded before action kinds takes the dataset's; a recorded one must match it.
+
+    Raises:
+        DatasetError: an action space other than the run's, or of another size.
+    """
+    from founder_gym.data.storage import DatasetError
+
+    spec = dataset.action_spec
+    if spec.dim != model.action_dim or (model.actions_recorded and model.actions != spec):
+        raise DatasetError(
+            f"{dataset.root}: actions {spec.describe()}, the world model was trained on "
+            f"{model.actions.describe()}"
+        )
+    model.actions, model.actions_recorded = spec, True
+    return model
 
 
 def run_config_payload(

@@ -101,7 +101,10 @@ def encode_dataset(
     data = dataset if isinstance(dataset, OfflineDataset) else OfflineDataset(dataset)
     model = load_world_model(run)
     config = read_run_config(run)
-    data.check_compatible(config["dataset"]["domain"], model.config.image_size, model.action_dim)
+    actions = model.actions if "actions" in config["dataset"] else None
+    data.check_compatible(
+        config["dataset"]["domain"], model.config.image_size, model.action_dim, actions
+    )
     weights = weights_hash(run)
     out = encoded_dir(run, data)
     out.mkdir(parents=True, exist_ok=True)

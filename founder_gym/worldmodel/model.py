@@ -15,6 +15,7 @@ import torch.nn.functional as F
 from torch import nn
 from torch.utils.checkpoint import checkpoint
 
+from founder_gym.common.actions import ActionSpec
 from founder_gym.common.distributions import symlog
 from founder_gym.common.precision import autocast, check_precision
 from founder_gym.worldmodel.config import WorldModelConfig
@@ -31,17 +32,34 @@ class WorldModel(nn.Module):
 
     Args:
         config: sizes and loss constants.
-        action_dim: ``A``, the (one-hot for discrete) action size.
+        action_dim: ``A``, the model-form action size (one-hot per slot for integer
+            actions: ``sum(nvec)``).
         precision: ``auto``, ``fp32`` or ``bf16`` (autocast of encoder and decoder; ``auto``
             is resolved for the device the model runs on, :mod:`founder_gym.common.precision`).
+        actions: the action space it was trained on (default: a box of ``action_dim``).
+
+    Raises:
+        ValueError: ``action_dim`` below 1 or not the size of ``actions``.
     """
 
-    def __init__(self, config: WorldModelConfig, action_dim: int, precision: str = "auto") -> None:
+    def __init__(
+        self,
+        config: WorldModelConfig,
+        action_dim: int,
+        precision: str = "auto",
+        actions: ActionSpec | None = None,
+    ) -> None:
         super().__init__()
         if action_dim < 1:
             raise ValueError(f"action_dim must be >= 1, got {action_dim}")
+        if actions is not None and actions.dim != action_dim:
+            raise ValueError(
+                f"action_dim {action_dim} is not the size {actions.dim} of {actions.describe()}"
+            )
         self.config = config
         self.action_dim = action_dim
+        self.actions = actions or ActionSpec("box", (action_dim,))
+        self.actions_recorded = actions is not None
         self.precision = check_precision(precision)
         self.recompute = False  # see TrainConfig.recompute
         self.encoder = Encoder(config)

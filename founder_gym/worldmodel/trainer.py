@@ -69,6 +69,7 @@ def dataset_summary(dataset: OfflineDataset) -> dict[str, Any]:
         "total_steps": dataset.total_steps,
         "image_size": dataset.image_size,
         "action_dim": dataset.action_dim,
+        "actions": dataset.action_spec.to_dict(),
     }
 
 
@@ -76,7 +77,9 @@ def check_same_dataset(run: Path, recorded: dict[str, Any], dataset: OfflineData
     """Raise :class:`DatasetError` naming both datasets when ``dataset`` is not the one
     ``run`` recorded (its summary, :func:`dataset_summary`)."""
     now = dataset_summary(dataset)
-    for key in ("domain", "episodes", "total_steps", "image_size", "action_dim"):
+    for key in ("domain", "episodes", "total_steps", "image_size", "action_dim", "actions"):
+        if key == "actions" and key not in recorded:  # a run recorded before action kinds
+            continue
         if recorded.get(key) != now[key]:
             raise DatasetError(
                 f"{run / CONFIG_FILE}: the run trained on a dataset with {key}={recorded.get(key)!r}, "
@@ -156,7 +159,8 @@ def train_world_model(
         ),
     )
     torch.manual_seed(train_config.seed)
-    model = WorldModel(model_config, data.action_dim, choice.precision).to(device)
+    model = WorldModel(model_config, data.action_dim, choice.precision, data.action_spec)
+    model = model.to(device)
     if train_config.channels_last:
         model.set_channels_last(True)
     model.recompute = train_config.recompute
