@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from founder_gym.agents.founder import Founder
+from founder_gym.agents.stages import preset as stage_preset
 from founder_gym.common.actions import ActionSpec
 from founder_gym.data.collect import collect
 from founder_gym.data.dataset import OfflineDataset
@@ -24,6 +25,7 @@ from founder_gym.tasks import get_task
 from tests.reach_rollouts import final_distance
 
 TARGET = "top-left"
+SIZE = 32  # small images: the tiny world model trains in a few minutes on two CPU cores
 DATA_STEPS = 4000
 EPISODES, STEPS = 6, 50
 MARGIN = 0.7  # the policy's mean final distance must be below MARGIN x the random one's
@@ -32,13 +34,15 @@ MARGIN = 0.7  # the policy's mean final distance must be below MARGIN x the rand
 @pytest.fixture(scope="module", params=["discrete", "multi_discrete"])
 def trained(request, tmp_path_factory):
     kind = request.param
-    env = {"actions": kind}
+    env = {"actions": kind, "image_size": SIZE, "point_radius": 0.35}
     root = tmp_path_factory.mktemp(kind)
     data = root / "reach-v0"
-    collect(
-        "reach", [Part("random", "reach-center", DATA_STEPS)], data, progress=False, env_kwargs=env
+    part = Part("random", "reach-center", DATA_STEPS)
+    collect("reach", [part], data, image_size=SIZE, progress=False, env_kwargs=env)
+    config = stage_preset("tiny", SIZE)
+    agent = Founder(
+        "reach", vlm="mini", preset="tiny", run_dir=root / "run", progress=False, config=config
     )
-    agent = Founder("reach", vlm="mini", preset="tiny", run_dir=root / "run", progress=False)
     agent.learn(data, prompt=get_task(f"reach-{TARGET}").prompt)
     return kind, env, agent, data, root
 
@@ -60,6 +64,7 @@ def test_policy_reaches_the_prompted_corner_in_the_envs_actions(trained, tmp_pat
     assert agent.action_spec.kind == kind
     random = final_distance(None, TARGET, EPISODES, STEPS, seed=1, env_kwargs=env)
     by_prompt = final_distance(agent, TARGET, EPISODES, STEPS, seed=1, env_kwargs=env)
+    print(f"{kind}: final distance {by_prompt:.3f}, random {random:.3f}")
     assert by_prompt < MARGIN * random, (kind, by_prompt, random)
 
     obs = gym.make(get_task(f"reach-{TARGET}").env_id, **env).reset(seed=3)[0]
@@ -79,21 +84,17 @@ def test_policy_reaches_the_prompted_corner_in_the_envs_actions(trained, tmp_pat
 
 
 def test_mismatched_action_spaces_are_refused(trained, tmp_path):
-    kind, _, agent, _, _ = trained
+    kind, env, agent, _, _ = trained
     other = "multi_discrete" if kind == "discrete" else "discrete"
+    wrong_env = {**env, "actions": other}
     with pytest.raises(ValueError, match=f"the policy has actions {kind}"):
-        evaluate(agent, f"founder/reach-{TARGET}-v0", n_episodes=1, env_kwargs={"actions": other})
+        evaluate(agent, f"founder/reach-{TARGET}-v0", n_episodes=1, env_kwargs=wrong_env)
     with pytest.raises(ValueError, match="the policy has actions"):
-        evaluate(agent, f"founder/reach-{TARGET}-v0", n_episodes=1)  # the box default
+        evaluate(agent, f"founder/reach-{TARGET}-v0", n_episodes=1, env_kwargs={"image_size": SIZE})
     # a dataset of the other kind is another dataset for the run
     wrong = tmp_path / "other-v0"
-    collect(
-        "reach",
-        [Part("random", "reach-center", 200)],
-        wrong,
-        progress=False,
-        env_kwargs={"actions": other},
-    )
+    part = Part("random", "reach-center", 200)
+    collect("reach", [part], wrong, image_size=SIZE, progress=False, env_kwargs=wrong_env)
     from founder_gym.worldmodel.encode import encode_dataset
 
     with pytest.raises(DatasetError, match="action dimension"):  # 5 one-hots vs 3 + 3
