@@ -128,9 +128,7 @@ def load_behavior_policy(
         )
     config = learner.config
     goal_fn = method.goal_fn(goals["goal"], goals["embedding"], mapping, config)
-    policy = GoalPolicy(
-        wm, learner.actor, goal_fn, config.goal_every, bool(meta.get("discrete", False)), seed
-    )
+    policy = GoalPolicy(wm, learner.actor, goal_fn, config.goal_every, seed)
     return BehaviorPolicy(folder, policy, meta, goals["goal"], goals["embedding"], config)
 
 
