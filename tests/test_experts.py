@@ -10,6 +10,7 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -112,7 +113,7 @@ def test_tiny_sac_expert_beats_random_on_reach(tmp_path):
     )
     score = evaluate_expert(expert, "reach-bottom-right", episodes=5, seed=3)
     assert score.metric == "normalized" and score.value > 0.6
-    with pytest.raises(CheckpointError, match="only steps may change"):
+    with pytest.raises(CheckpointError, match="only steps, train_episode_steps may change"):
         train_expert("reach-center", tmp_path / "run", preset("tiny"), progress=False)
 
 
@@ -145,6 +146,19 @@ def test_expert_training_resumes_after_kill(tmp_path):
     assert sorted(p.name for p in (run / "snapshots").glob("*.safetensors")) == [
         f"reach-top-left-{p:03d}.safetensors" for p in (10, 25, 50, 100)
     ]
+
+
+def test_training_episodes_are_cut_and_the_cut_may_change_on_resume(tmp_path):
+    run = tmp_path / "run"
+    config = preset("tiny", steps=1_000, checkpoint_every=500, train_episode_steps=20)
+    train_expert("reach-center", run, replace(config, steps=500), progress=False)
+    state = json.loads((run / "checkpoint" / "state.json").read_text())
+    assert state["episodes"] == 500 // 20  # reach episodes are longer than 20 steps
+    train_expert("reach-center", run, replace(config, train_episode_steps=50), progress=False)
+    state = json.loads((run / "checkpoint" / "state.json").read_text())
+    assert state["step"] == 1_000 and state["episodes"] == 500 // 20 + 500 // 50
+    with pytest.raises(ValueError, match="train_episode_steps must be a positive int"):
+        ExpertConfig(train_episode_steps=0)
 
 
 def test_expert_config_errors():

@@ -24,6 +24,12 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--preset", default="small", help="tiny, small or paper")
     q.add_argument("--run", help=f"run directory (default: {DEFAULT_RUNS}/TASK); resumed")
     q.add_argument("--seed", type=int, default=0)
+    q.add_argument(
+        "--train-episode-steps",
+        type=int,
+        help="cut training episodes after N steps (bootstrapped; default: the task's "
+        "setting, see experts.config.TASK_TRAIN_EPISODE); may change on resume",
+    )
     q.set_defaults(func=_train)
 
     q = esub.add_parser("eval", help="score an expert with the task's ground-truth reward")
@@ -56,12 +62,20 @@ def _train(args: argparse.Namespace, console: Console) -> int:
 
     run = Path(args.run) if args.run else DEFAULT_RUNS / args.task
     saved = run / CONFIG_FILE
+    cut = args.train_episode_steps
     if saved.exists():  # resume with the run's own settings; only the step budget may grow
-        config = ExpertConfig.from_json(json.loads(saved.read_text())["config"])
-        if args.steps is not None:
-            config = preset("small", **{**config.to_json(), "steps": args.steps})
+        recorded = json.loads(saved.read_text())["config"]
+        config = ExpertConfig.from_json(recorded)
+        if cut is None and "train_episode_steps" not in recorded:  # a run from before the cut
+            cut = task_config(args.task).train_episode_steps
+        changes = {"steps": args.steps, "train_episode_steps": cut}
+        changes = {k: v for k, v in changes.items() if v is not None}
+        if changes:
+            config = preset("small", **{**config.to_json(), **changes})
     else:
-        config = task_config(args.task, args.preset, steps=args.steps, algorithm=args.algo)
+        config = task_config(
+            args.task, args.preset, steps=args.steps, algorithm=args.algo, train_episode_steps=cut
+        )
     report = train_expert(args.task, run, config, seed=args.seed)
     console.print(
         f"{args.task}: {report.steps} steps ({report.seconds:.0f} s this call) in {run}; "

@@ -40,6 +40,10 @@ class ExpertConfig:
         stop_at: with a value, the policy is also evaluated (and kept) at every checkpoint,
             and the run stops early once two consecutive evaluations reach this normalised
             score; None runs the whole budget.
+        train_episode_steps: with a value, training episodes are cut (truncated, so the
+            critic bootstraps) after this many steps and the env is reset; evaluations
+            always run whole episodes. More resets per sample for tasks whose outcome is
+            decided right after the reset. None: the env's episode length.
     """
 
     algorithm: str = "sac"
@@ -62,8 +66,12 @@ class ExpertConfig:
     eval_episodes: int = 5
     torch_threads: int = 1
     stop_at: float | None = None
+    train_episode_steps: int | None = None
 
     def __post_init__(self) -> None:
+        cut = self.train_episode_steps
+        if cut is not None and (isinstance(cut, bool) or not isinstance(cut, int) or cut < 1):
+            raise ValueError(f"train_episode_steps must be a positive int or None, got {cut!r}")
         if self.algorithm not in ALGORITHMS:
             raise ValueError(f"unknown expert algorithm {self.algorithm!r}; known: {ALGORITHMS}")
         for name in ("steps", "batch_size", "critics", "checkpoint_every", "torch_threads"):
@@ -160,11 +168,28 @@ TASK_STOP: dict[str, float] = {
 }
 
 
+# Training-episode cut (ExpertConfig.train_episode_steps) per task. The quadruped is dropped
+# at a random orientation at each reset, and whether it ends upright is decided in its first
+# ~40 steps: once it lies on its back, no motion we searched rolls it over (results/issue15).
+# 150-step training episodes give SAC 3.3x more of those landings per env step than 500.
+TASK_TRAIN_EPISODE: dict[str, int] = {
+    "quadruped-stand": 150,
+    "quadruped-walk": 150,
+    "quadruped-run": 150,
+}
+
+
 def task_config(task: str, name: str = "small", **overrides: object) -> ExpertConfig:
     """Preset ``name`` with, for the ``small`` preset (the shipped experts'), the task's step
-    budget and early-stop score where it has them."""
+    budget, early-stop score and training-episode cut where it has them."""
     given = (
-        {"steps": TASK_STEPS.get(task), "stop_at": TASK_STOP.get(task)} if name == "small" else {}
+        {
+            "steps": TASK_STEPS.get(task),
+            "stop_at": TASK_STOP.get(task),
+            "train_episode_steps": TASK_TRAIN_EPISODE.get(task),
+        }
+        if name == "small"
+        else {}
     )
     return preset(name, **{**given, **{k: v for k, v in overrides.items() if v is not None}})
 

@@ -47,6 +47,9 @@ SNAPSHOT_DIR = "snapshots"
 SUMMARY_FILE = "summary.json"
 LOG_EVERY = 1_000
 RECENT_EPISODES = 10
+# Config fields a run may change when it is resumed: how long it trains and how its
+# training episodes are cut (the buffer and the networks stay valid for either).
+RESUMABLE_CHANGES = ("steps", "train_episode_steps")
 
 
 def make_state_env(task: str, seed: int | None = None) -> gym.Env:
@@ -125,14 +128,13 @@ def _check_run_config(run: Path, payload: dict[str, Any]) -> None:
         saved["config"] = {**defaults, **saved.get("config", {})}
         mine = {k: v for k, v in payload.items() if k != "config"}
         theirs = {k: v for k, v in saved.items() if k != "config"}
-        same_config = {**saved.get("config", {}), "steps": None} == {
-            **payload["config"],
-            "steps": None,
-        }
+        free = dict.fromkeys(RESUMABLE_CHANGES)
+        same_config = {**saved.get("config", {}), **free} == {**payload["config"], **free}
         if mine != theirs or not same_config:
             raise CheckpointError(
                 f"{run} holds a run of {theirs} with config {saved.get('config')}; asked for "
-                f"{mine} with {payload['config']} (only steps may change: use another run dir)"
+                f"{mine} with {payload['config']} (only {', '.join(RESUMABLE_CHANGES)} may "
+                "change: use another run dir)"
             )
     run.mkdir(parents=True, exist_ok=True)
     tmp = run / f".{CONFIG_FILE}.tmp"
@@ -189,7 +191,8 @@ def train_expert(
         total=config.steps, initial=step, desc=f"expert {task}", unit="step", disable=not progress
     )
     obs, _ = env.reset(seed=int(rng.integers(2**31)))
-    episode_return = 0.0
+    episode_return, episode_steps = 0.0, 0
+    cut = config.train_episode_steps
     try:
         while step < config.steps and not stopped:
             state = obs["state"]
@@ -200,13 +203,15 @@ def train_expert(
             obs, reward, terminated, truncated, _ = env.step(action)
             buffer.add(state, action, reward, obs["state"], terminated)
             episode_return += reward
+            episode_steps += 1
+            truncated = truncated or (cut is not None and episode_steps >= cut)
             if terminated or truncated:
                 episodes += 1
                 recent = [*recent, episode_return][-RECENT_EPISODES:]
                 writer.add_scalar("episode/return", episode_return, step)
                 bar.set_postfix(ret=f"{np.mean(recent):.0f}")
                 obs, _ = env.reset(seed=int(rng.integers(2**31)))
-                episode_return = 0.0
+                episode_return, episode_steps = 0.0, 0
             metrics = {}
             if step >= config.learning_starts:
                 for _ in range(config.updates_per_step):
@@ -245,7 +250,7 @@ def train_expert(
                 )
                 # The next episode starts fresh after a resume: so does this one.
                 obs, _ = env.reset(seed=int(rng.integers(2**31)))
-                episode_return = 0.0
+                episode_return, episode_steps = 0.0, 0
     finally:
         bar.close()
         writer.close()
