@@ -295,19 +295,22 @@ def test_genrl_tempd_trains_on_genrls_own_world_model(trained):
     assert final_distance(baseline) < 0.8 * final_distance(None)
 
 
-@pytest.mark.parametrize("reward", ["genrl", "genrl_founder_wm"])
-def test_genrl_on_its_own_and_on_founders_world_model(trained, reward, tmp_path):
-    """GenRL (on the world model trained by the test above, or trained here) and the
-    ablation on FOUNDER's world model, each with its own connector; both beat random."""
+def test_genrl_on_its_own_world_model_and_the_ablation_on_founders(trained, tmp_path):
+    """GenRL on the world model the test above trained (its connector there) beats random
+    and reloads with that world model; the ablation ``genrl_founder_wm`` is placed on
+    FOUNDER's world model (its training is the same code path as the baselines above)."""
     agent, data, root = trained
-    baseline = _baseline(agent, root, reward)
+    baseline = _baseline(agent, root, "genrl")
     baseline.learn(data, get_task(TASK).prompt)
-    wm = "wm" if reward == "genrl_founder_wm" else "wm-genrl"
-    assert (root / "run" / wm / "grounding" / f"connector-{agent.vlm_identity}").is_dir()
-    assert baseline.wm_run.root == root / "run" / wm
+    own = root / "run" / "wm-genrl"
+    assert (own / "grounding" / f"connector-{agent.vlm_identity}").is_dir()
+    assert baseline.wm_run.root == own
     assert final_distance(baseline) < 0.8 * final_distance(None)
-    loaded = Founder.load(baseline.save(tmp_path / reward), progress=False)
-    assert loaded.parts.wm.config.posterior == baseline.parts.wm.config.posterior
+    loaded = Founder.load(baseline.save(tmp_path / "genrl"), progress=False)
+    assert loaded.parts.wm.config.posterior == "observation"
+    ablation = _baseline(agent, root, "genrl_founder_wm")
+    assert ablation.wm_run.root == root / "run" / "wm"
+    assert ablation.method.shared_stages == ("mapping",)
 
 
 def test_offline_td3_baseline_trains_from_the_dataset_and_reloads(trained, tmp_path):
