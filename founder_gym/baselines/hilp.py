@@ -25,6 +25,7 @@ import torch
 from safetensors.torch import save_file
 
 from founder_gym.agents.prompt_goals import IgnoredPrompts, prompt_digest
+from founder_gym.baselines.frame_stack import push_frames
 from founder_gym.baselines.hilp_nets import PRESETS, HILPConfig, HILPNetworks, to_sphere
 from founder_gym.baselines.hilp_pretrain import default_pretrain_dir, pretrain, reward_features
 from founder_gym.baselines.hilp_sampler import TransitionSampler
@@ -185,23 +186,10 @@ class HILP:
         observation tells another. Actions are the actor's mean either way."""
         if self.nets is None or self.z is None:
             raise RuntimeError("no policy yet: call learn(...) or HILP.load(...)")
-        image = observation["image"] if isinstance(observation, dict) else observation
-        image = np.asarray(image)
-        single = image.ndim == 3
+        state, single = push_frames(observation, state, episode_start, self.config.frames)
         if self.meta.get("prompt_id") is not None:
-            n = 1 if single else len(image)
+            n = 1 if single else len(state)
             self._ignored.check(observation, n, self.meta["prompt_id"], self.meta["prompt"])
-        frames = (image[None] if single else image).transpose(0, 3, 1, 2)
-        k = self.config.frames
-        start = (
-            np.ones(len(frames), bool)
-            if state is None or episode_start is None
-            else np.atleast_1d(np.asarray(episode_start, bool))
-        )
-        if state is None:
-            state = np.tile(frames, (1, k, 1, 1))
-        state = np.concatenate([state[:, 3:], frames], 1)
-        state[start] = np.tile(frames[start], (1, k, 1, 1))
         with torch.no_grad():
             h = self.nets.hilbert.encode(torch.from_numpy(np.ascontiguousarray(state)))
             x = self.nets.policy_input(h)

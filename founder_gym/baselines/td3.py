@@ -25,6 +25,7 @@ from tqdm import trange
 from founder_gym.agents.prompt_goals import IgnoredPrompts, prompt_digest
 from founder_gym.baselines.dataset_buffer import DatasetReplayBuffer
 from founder_gym.baselines.drq import DrQEncoder
+from founder_gym.baselines.frame_stack import push_frames
 from founder_gym.common.checkpoint_io import config_from_dict, load_weights
 from founder_gym.common.distributed import announce, describe
 from founder_gym.common.precision import autocast, check_precision
@@ -324,23 +325,10 @@ class OfflineTD3:
         observation tells another."""
         if self.model is None:
             raise RuntimeError("no policy yet: call learn(...) or OfflineTD3.load(...)")
-        image = observation["image"] if isinstance(observation, dict) else observation
-        image = np.asarray(image)
-        single = image.ndim == 3
+        state, single = push_frames(observation, state, episode_start, self.config.frames)
         if self.meta.get("prompt_id") is not None:
-            n = 1 if single else len(image)
+            n = 1 if single else len(state)
             self._ignored.check(observation, n, self.meta["prompt_id"], self.meta["prompt"])
-        frames = (image[None] if single else image).transpose(0, 3, 1, 2)
-        k = self.config.frames
-        start = (
-            np.ones(len(frames), bool)
-            if state is None or episode_start is None
-            else np.atleast_1d(np.asarray(episode_start, bool))
-        )
-        if state is None:
-            state = np.tile(frames, (1, k, 1, 1))
-        state = np.concatenate([state[:, 3:], frames], 1)
-        state[start] = np.tile(frames[start], (1, k, 1, 1))
         action, _ = self.model.predict(state, deterministic=deterministic)
         return (action[0] if single else action), state
 
