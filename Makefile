@@ -17,11 +17,13 @@ $(STAMP): pyproject.toml scripts/system_deps.sh
 	bash scripts/system_deps.sh
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q "$(TORCH)"
-	$(PY) -m pip install -q -e ".[dev,vlm]"
+	$(PY) -m pip install -q -e ".[dev,vlm,serve]"
 	touch $(STAMP)
 
+# The tests also drive the serve page in headless Chromium (Debian's chromium + driver).
 $(TEST_STAMP): $(STAMP)
-	$(PY) -m pip install -q -e ".[dev,vlm,distributed]"
+	bash scripts/system_deps.sh --browser
+	$(PY) -m pip install -q -e ".[dev,vlm,serve,distributed]"
 	touch $(TEST_STAMP)
 
 setup: $(STAMP)

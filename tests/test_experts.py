@@ -116,6 +116,21 @@ def test_tiny_sac_expert_beats_random_on_reach(tmp_path):
     with pytest.raises(CheckpointError, match="only steps, train_episode_steps may change"):
         train_expert("reach-center", tmp_path / "run", preset("tiny"), progress=False)
 
+    # A run warm-started from that expert acts with it from its first step: its critic-only
+    # updates leave the actor as it was, and a short run keeps the competence.
+    final = tmp_path / "run" / "snapshots" / "reach-bottom-right-100.safetensors"
+    warm = preset("tiny", steps=1_000, checkpoint_every=500, init_critic_updates=100_000)
+    train_expert("reach-bottom-right", tmp_path / "warm", warm, progress=False, init_from=final)
+    started = load_actor(tmp_path / "warm" / "snapshots" / "reach-bottom-right-100.safetensors")
+    for key, value in load_actor(final)[0].state_dict().items():
+        assert torch.equal(started[0].state_dict()[key], value), key
+    assert started[1]["eval_normalized"] > 0.6
+    with pytest.raises(CheckpointError, match="init_from"):  # resumed with another start
+        train_expert("reach-bottom-right", tmp_path / "warm", warm, progress=False)
+    bigger = preset("tiny", hidden=(32, 32))
+    with pytest.raises(CheckpointError, match="cannot start a run of"):
+        train_expert("reach-bottom-right", tmp_path / "w2", bigger, progress=False, init_from=final)
+
 
 def test_expert_training_resumes_after_kill(tmp_path):
     run = tmp_path / "run"

@@ -67,6 +67,11 @@ def _add_report(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--agents", nargs="*", default=[], help="saved agents to list")
     p.add_argument("--out", help="Markdown file (default RUN/report.md)")
     p.add_argument(
+        "--html",
+        action="store_true",
+        help="also write the page as one self-contained HTML file beside it (images embedded)",
+    )
+    p.add_argument(
         "--model",
         help="the mini VLM's weights file that grounds the goal pictures (default: the VLM "
         "each agent recorded)",
@@ -195,7 +200,12 @@ def _report(args: argparse.Namespace, console: Console) -> int:
         from founder_gym.vlm import load_vlm
 
         vlm = load_vlm("mini", weights=args.model)
-    console.print(f"wrote {write_report(args.run, args.agents, args.out, vlm)}")
+    written = write_report(args.run, args.agents, args.out, vlm)
+    console.print(f"wrote {written}")
+    if args.html:
+        from founder_gym.eval.report_html import write_html_report
+
+        console.print(f"wrote {write_html_report(written)}")
     return 0
 
 

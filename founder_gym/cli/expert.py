@@ -30,6 +30,12 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         help="cut training episodes after N steps (bootstrapped; default: the task's "
         "setting, see experts.config.TASK_TRAIN_EPISODE); may change on resume",
     )
+    q.add_argument(
+        "--init-from",
+        help="start the actor from an expert: a .safetensors file or a task whose shipped "
+        "final expert is used (default: the task's curriculum, experts.config.TASK_INIT; "
+        "'none' for a run from scratch); a resumed run keeps its own",
+    )
     q.set_defaults(func=_train)
 
     q = esub.add_parser("eval", help="score an expert with the task's ground-truth reward")
@@ -63,6 +69,7 @@ def _train(args: argparse.Namespace, console: Console) -> int:
     run = Path(args.run) if args.run else DEFAULT_RUNS / args.task
     saved = run / CONFIG_FILE
     cut = args.train_episode_steps
+    init = _init_source(args.task, args.init_from, args.preset, saved)
     if saved.exists():  # resume with the run's own settings; only the step budget may grow
         recorded = json.loads(saved.read_text())["config"]
         config = ExpertConfig.from_json(recorded)
@@ -76,12 +83,30 @@ def _train(args: argparse.Namespace, console: Console) -> int:
         config = task_config(
             args.task, args.preset, steps=args.steps, algorithm=args.algo, train_episode_steps=cut
         )
-    report = train_expert(args.task, run, config, seed=args.seed)
+    report = train_expert(args.task, run, config, seed=args.seed, init_from=init)
     console.print(
         f"{args.task}: {report.steps} steps ({report.seconds:.0f} s this call) in {run}; "
         f"final eval return {report.eval_return}, normalized {report.eval_normalized}"
     )
     return 0
+
+
+def _init_source(task: str, given: str | None, preset_name: str, saved: Path) -> str | None:
+    """The expert file a run starts its actor from: the resumed run's own, else ``given``
+    (a file, a task name for its shipped final expert, or ``none``), else the task's
+    curriculum at the ``small`` preset."""
+    from founder_gym.experts.config import TASK_INIT
+    from founder_gym.experts.store import shipped_path
+
+    if saved.exists() and given is None:
+        return json.loads(saved.read_text()).get("init_from")
+    if given is None and preset_name == "small":
+        given = TASK_INIT.get(task)
+    if given is None or given == "none":
+        return None
+    if given.endswith(".safetensors"):
+        return given
+    return str(shipped_path(given, "final"))
 
 
 def _eval(args: argparse.Namespace, console: Console) -> int:

@@ -23,12 +23,13 @@ Subcommands:
     report       one Markdown page of a FOUNDER run and its agents
     doctor       the health of every stage of a run (held-out diagnostic vs its reference)
     prompt-video render an 8-frame prompt video of a saved expert
+    serve        a local page: type a prompt, see its goal, a rollout and the comparison
 
 ``tasks``, ``demo`` and ``tour`` live here; every stage's commands live in a module of
 ``founder_gym.cli`` with an ``add_commands`` function: ``data`` (collect, dataset), ``expert`` (expert), ``vlm``
 (embed, vlm), ``worldmodel`` (pretrain wm, encode), ``grounding`` (pretrain mapping, pretrain
 distance), ``agents`` (learn, ground), ``baselines`` (baseline), ``eval`` (evaluate, compare,
-prompt-set, report, prompt-video), ``reward_eval`` (reward-eval) and ``doctor`` (doctor).
+prompt-set, report, prompt-video), ``reward_eval`` (reward-eval), ``doctor`` (doctor) and ``serve`` (serve).
 
 Data-parallel training: ``torchrun --nproc-per-node N founder-gym pretrain wm|mapping|distance
 ...`` or ``... founder-gym learn ...`` trains over N processes
@@ -57,6 +58,7 @@ from founder_gym.cli import (
     expert,
     grounding,
     reward_eval,
+    serve,
     vlm,
     worldmodel,
 )
@@ -120,6 +122,7 @@ def build_parser() -> argparse.ArgumentParser:
     evaluation.add_commands(sub)
     reward_eval.add_commands(sub)
     doctor.add_commands(sub)
+    serve.add_commands(sub)
     return parser
 
 

@@ -7,7 +7,8 @@ from pathlib import Path
 from typing import Any
 
 
-def _pyplot() -> Any:
+def pyplot() -> Any:
+    """matplotlib.pyplot on the Agg backend (files only, no screen)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -21,7 +22,7 @@ def save_figure(fig: Any, out: str | Path) -> Path:
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=120)
-    _pyplot().close(fig)
+    pyplot().close(fig)
     return out
 
 
@@ -41,7 +42,7 @@ def plot_curves(
     runs: dict[str, str | Path], keys: tuple[str, ...], out: str | Path, title: str = ""
 ) -> Path:
     """One panel per metric key, one line per run (label -> ``metrics.jsonl``)."""
-    plt = _pyplot()
+    plt = pyplot()
     legend_rows = (len(runs) + 1) // 2
     height = 3.2 + 0.3 * legend_rows
     fig, axes = plt.subplots(1, len(keys), figsize=(4.5 * len(keys), height), squeeze=False)
@@ -68,7 +69,7 @@ def plot_comparison(result: dict[str, Any], out: str | Path) -> Path:
     """Grouped bars of :func:`founder_gym.eval.compare.comparison` (tasks x methods)."""
     import numpy as np
 
-    plt = _pyplot()
+    plt = pyplot()
     tasks = [t for t in result["cells"] if t != "overall"]
     methods = result["methods"]
     width = 0.8 / max(len(methods), 1)

@@ -64,13 +64,13 @@ def plot_real_vs_pseudo(result: dict[str, Any], out: str | Path, title: str = ""
     Raises:
         ValueError: the result has no ``trace``.
     """
-    from founder_gym.eval.plots import _pyplot, save_figure
+    from founder_gym.eval.plots import pyplot, save_figure
 
     if not result.get("trace"):
         raise ValueError("the evaluation result has no pseudo-reward trace (pass trace_fn)")
     real = np.cumsum(np.asarray(result["rewards"]), 0)  # (T, N)
     pseudo = np.cumsum(np.asarray(result["trace"]), 0)
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.2))
     for i in range(real.shape[1]):
         axes[0].plot(real[:, i], label=f"episode {i}")

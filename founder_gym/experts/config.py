@@ -44,6 +44,15 @@ class ExpertConfig:
             critic bootstraps) after this many steps and the env is reset; evaluations
             always run whole episodes. More resets per sample for tasks whose outcome is
             decided right after the reset. None: the env's episode length.
+        init_critic_updates: for a run warm-started from another expert's actor
+            (``train_expert(init_from=...)``), the first updates train the critics only, so
+            that the actor is not pulled by critics that have not yet valued it. The
+            ``learning_starts`` steps before them are then acted by that actor, not at random.
+        init_alpha_warm: the entropy temperature a warm-started run begins with, in place of
+            ``init_alpha``: the actor it starts from is near-deterministic, and a cold
+            temperature's entropy bonus first makes it random (stickman-run started from
+            stickman-walk fell from 0.20 to 0.03 normalized within 10k actor updates at
+            0.1); the temperature then adapts to the target entropy as usual.
     """
 
     algorithm: str = "sac"
@@ -67,6 +76,8 @@ class ExpertConfig:
     torch_threads: int = 1
     stop_at: float | None = None
     train_episode_steps: int | None = None
+    init_critic_updates: int = 10_000
+    init_alpha_warm: float = 1e-3
 
     def __post_init__(self) -> None:
         cut = self.train_episode_steps
@@ -78,6 +89,19 @@ class ExpertConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f"{name} must be a positive int, got {value!r}")
+        if (
+            isinstance(self.init_critic_updates, bool)
+            or not isinstance(self.init_critic_updates, int)
+            or self.init_critic_updates < 0
+        ):
+            raise ValueError(
+                f"init_critic_updates must be an int >= 0, got {self.init_critic_updates!r}"
+            )
+        if not (self.init_alpha > 0 and self.init_alpha_warm > 0):
+            raise ValueError(
+                f"init_alpha and init_alpha_warm must be > 0, got {self.init_alpha}, "
+                f"{self.init_alpha_warm}"
+            )
         if self.learning_starts < 0 or self.updates_per_step < 1:
             raise ValueError(
                 f"learning_starts must be >= 0 and updates_per_step >= 1, got "
@@ -176,6 +200,14 @@ TASK_TRAIN_EPISODE: dict[str, int] = {
     "quadruped-stand": 150,
     "quadruped-walk": 150,
     "quadruped-run": 150,
+}
+
+
+# Curriculum: the shipped expert whose actor starts a task's run (ExpertConfig's
+# init_critic_updates). Stickman's walk already moves its legs forward upright; from scratch,
+# stickman-run reached only 0.25 normalized in 225k steps (results/issue15).
+TASK_INIT: dict[str, str] = {
+    "stickman-run": "stickman-walk",
 }
 
 

@@ -141,9 +141,10 @@ class SAC(nn.Module):
         """The optimisers by name (``actor``, ``critic``, ``alpha``)."""
         return {"actor": self.actor_opt, "critic": self.critic_opt, "alpha": self.alpha_opt}
 
-    def update(self, batch: Batch) -> dict[str, float]:
-        """One gradient step of the critics, the actor and the temperature; Polyak-average
-        the target critics. Returns the losses and statistics as floats."""
+    def update(self, batch: Batch, actor: bool = True) -> dict[str, float]:
+        """One gradient step of the critics, the actor and the temperature (with ``actor``
+        False, of the critics only: a warm-started actor waits for critics that value it);
+        Polyak-average the target critics. Returns the losses and statistics as floats."""
         alpha = self.log_alpha.exp().detach()
         with torch.no_grad():
             next_action, next_logp = self.actor.sample(batch.next_state)
@@ -156,9 +157,21 @@ class SAC(nn.Module):
         critic_loss.backward()
         self.critic_opt.step()
 
-        action, logp = self.actor.sample(batch.state)
+        stats = {"critic_loss": float(critic_loss.detach()), "q": float(q.detach().mean())}
+        if actor:
+            stats.update(self._actor_and_alpha_step(batch.state, alpha))
+        with torch.no_grad():
+            for p, tp in zip(
+                self.critic.parameters(), self.critic_target.parameters(), strict=True
+            ):
+                tp.lerp_(p, self.config.tau)
+        return stats
+
+    def _actor_and_alpha_step(self, state: torch.Tensor, alpha: torch.Tensor) -> dict[str, float]:
+        """One step of the actor on ``state`` (B, S) and of the temperature."""
+        action, logp = self.actor.sample(state)
         self.critic.requires_grad_(False)
-        q_pi = self.critic(batch.state, action).min(0).values
+        q_pi = self.critic(state, action).min(0).values
         self.critic.requires_grad_(True)
         actor_loss = (alpha * logp - q_pi).mean()
         self.actor_opt.zero_grad(set_to_none=True)
@@ -169,16 +182,8 @@ class SAC(nn.Module):
         self.alpha_opt.zero_grad(set_to_none=True)
         alpha_loss.backward()
         self.alpha_opt.step()
-
-        with torch.no_grad():
-            for p, tp in zip(
-                self.critic.parameters(), self.critic_target.parameters(), strict=True
-            ):
-                tp.lerp_(p, self.config.tau)
         return {
-            "critic_loss": float(critic_loss.detach()),
             "actor_loss": float(actor_loss.detach()),
             "alpha": float(alpha),
             "entropy": float(-logp.detach().mean()),
-            "q": float(q.detach().mean()),
         }

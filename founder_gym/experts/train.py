@@ -19,6 +19,7 @@ with the same buffer, optimisers and RNG streams.
 from __future__ import annotations
 
 import json
+import math
 import os
 import shutil
 import time
@@ -38,7 +39,7 @@ from founder_gym.experts.config import ExpertConfig
 from founder_gym.experts.evaluate import PIXEL_FREE, evaluate_expert
 from founder_gym.experts.replay import ReplayBuffer
 from founder_gym.experts.sac import SAC
-from founder_gym.experts.store import ActorExpert, save_actor
+from founder_gym.experts.store import ActorExpert, load_actor, save_actor
 from founder_gym.tasks import get_task, normalized_score
 
 CONFIG_FILE = "config.json"
@@ -148,12 +149,21 @@ def train_expert(
     config: ExpertConfig | None = None,
     seed: int = 0,
     progress: bool = True,
+    init_from: str | Path | None = None,
 ) -> TrainReport:
     """Train (or continue) the SAC expert of ``task`` in ``run`` up to ``config.steps``.
 
+    ``init_from``: an expert file (``.safetensors``, as :func:`.store.save_actor` writes) of
+    the same state and action sizes and hidden layers, for example another task's expert of
+    the same body, whose actor starts the run (a curriculum: running from walking). Its
+    first ``config.learning_starts`` steps are acted by that actor and its first
+    ``config.init_critic_updates`` updates train only the critics. The file is read when the
+    run starts; a resumed run continues from its own checkpoint.
+
     Raises:
         ValueError: ``steps`` is not a multiple of ``checkpoint_every``, or a discrete task.
-        CheckpointError: ``run`` holds another task, seed or config, or a damaged checkpoint.
+        CheckpointError: ``run`` holds another task, seed, config or ``init_from``, a
+            damaged checkpoint, or ``init_from`` is not an expert of this network's shape.
     """
     from torch.utils.tensorboard import SummaryWriter
 
@@ -164,7 +174,11 @@ def train_expert(
         )
     run = Path(run)
     get_task(task)
-    _check_run_config(run, {"task": task, "seed": seed, "config": config.to_json()})
+    init = None if init_from is None else str(init_from)
+    payload: dict[str, Any] = {"task": task, "seed": seed, "config": config.to_json()}
+    if init is not None:  # runs without one keep their config files as they were
+        payload["init_from"] = init
+    _check_run_config(run, payload)
     torch.set_num_threads(config.torch_threads)
     env = make_state_env(task)
     state_dim = env.observation_space["state"].shape[0]
@@ -174,6 +188,9 @@ def train_expert(
     buffer = ReplayBuffer(config.steps, state_dim, action_dim)
     rng = np.random.default_rng(seed)
     saved = _read_checkpoint(run, sac)
+    if saved is None and init is not None:
+        _init_actor(sac, init, state_dim, action_dim, config)
+    warm = init is not None
     step, episodes, recent, wall, evals, stopped = 0, 0, [], 0.0, [], False
     if saved is not None:
         step, episodes, recent = saved["step"], saved["episodes"], saved["recent"]
@@ -196,7 +213,7 @@ def train_expert(
     try:
         while step < config.steps and not stopped:
             state = obs["state"]
-            if step < config.learning_starts:
+            if step < config.learning_starts and not warm:
                 action = rng.uniform(-1.0, 1.0, action_dim).astype(np.float32)
             else:
                 action = sac.actor.act(torch.as_tensor(state)[None], deterministic=False)[0].numpy()
@@ -214,8 +231,9 @@ def train_expert(
                 episode_return, episode_steps = 0.0, 0
             metrics = {}
             if step >= config.learning_starts:
+                critic_only = warm and step < config.learning_starts + config.init_critic_updates
                 for _ in range(config.updates_per_step):
-                    metrics = sac.update(buffer.sample(config.batch_size, rng))
+                    metrics = sac.update(buffer.sample(config.batch_size, rng), not critic_only)
             step += 1
             bar.update(1)
             if metrics and step % LOG_EVERY == 0:
@@ -278,6 +296,20 @@ def train_expert(
             summary["eval_normalized"],
         )
     return report
+
+
+def _init_actor(sac: SAC, path: str, state_dim: int, action_dim: int, config: ExpertConfig) -> None:
+    """Copy the actor of the expert file ``path`` into ``sac.actor`` (shapes checked)."""
+    actor, record = load_actor(path)
+    mine = (state_dim, action_dim, list(config.hidden))
+    theirs = (int(record["state_dim"]), int(record["action_dim"]), list(record["hidden"]))
+    if mine != theirs:
+        raise CheckpointError(
+            f"{path}: an actor of (state, action, hidden) {theirs} cannot start a run of {mine}"
+        )
+    sac.actor.load_state_dict(actor.state_dict())
+    with torch.no_grad():
+        sac.log_alpha.fill_(math.log(config.init_alpha_warm))
 
 
 def _checkpoint_eval(
