@@ -307,3 +307,37 @@ def test_a_run_stops_early_at_its_score_and_exports_its_stages(tmp_path):
     paths = export_stages(tmp_path / "run", "reach-top-left", tmp_path / "out")
     steps = [load_actor(p)[1]["env_steps"] for p in paths]
     assert steps[-1] == report.steps and steps == sorted(steps)
+
+
+def test_the_tilt_curriculum_drops_the_quadruped_near_upright_first(tmp_path):
+    from founder_gym.experts.curriculum import max_tilt, tilted_orientation
+    from founder_gym.experts.train import make_state_env
+
+    env = make_state_env("quadruped-stand", seed=0).unwrapped
+    env.reset(seed=0)
+    assert env.drop_at(np.array([1.0, 0.0, 0.0, 0.0]))["state"].shape == env._state().shape
+    assert env.physics.torso_upright() > 0.999
+    env.drop_at(np.array([0.0, 1.0, 0.0, 0.0]))  # rolled over: on its back
+    assert env.physics.torso_upright() < -0.999
+    with pytest.raises(ValueError, match="unit quaternion"):
+        env.drop_at(np.array([1.0, 1.0, 0.0, 0.0]))
+    rng = np.random.default_rng(0)
+    for angle in (0.3, 1.5, np.pi):
+        for _ in range(50):
+            _, x, y, _ = tilted_orientation(angle, rng)
+            assert 1 - 2 * (x * x + y * y) >= np.cos(angle) - 1e-9  # the torso's z-axis tilt
+    assert max_tilt(0, 100) == 0.0 and max_tilt(50, 100) == np.pi / 2
+    assert max_tilt(100, 100) is None and max_tilt(5, 0) is None
+    with pytest.raises(ValueError, match="places the quadruped"):
+        make_state_env("walker-walk").unwrapped.drop_at(np.array([1.0, 0, 0, 0]))
+    config = preset("tiny", steps=600, checkpoint_every=300, learning_starts=300)
+    report = train_expert(
+        "quadruped-stand",
+        tmp_path / "run",
+        replace(config, tilt_curriculum=1.0, train_episode_steps=50),
+        progress=False,
+    )
+    recent = json.loads((tmp_path / "run" / "checkpoint" / "state.json").read_text())["recent"]
+    # the early training episodes start near upright: they earn most of the reward (1 per
+    # step upright), where the task's own drops mostly land on the back (0)
+    assert report.steps == 600 and np.mean(recent[:3]) > 0.7 * 50

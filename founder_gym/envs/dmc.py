@@ -117,6 +117,28 @@ class DMCEnv(PromptEnv):
             info["task_rewards"] = {self.task_spec.name: reward, **others}
         return reward, False, truncated, info
 
+    def drop_at(self, orientation: np.ndarray) -> dict[str, Any]:
+        """Re-place the quadruped's torso at ``orientation`` (a unit quaternion ``(w, x, y,
+        z)``) just above the floor, as the task's own reset places it at a random one, and
+        return the new observation. Call it right after ``reset``: an initial-state
+        curriculum for the privileged experts (:mod:`founder_gym.experts.curriculum`).
+
+        Raises:
+            ValueError: not the quadruped, or not a unit quaternion of 4 numbers.
+        """
+        from dm_control.suite import quadruped
+
+        if self.task_spec.domain != "quadruped":
+            raise ValueError(f"drop_at places the quadruped, not {self.task_spec.domain!r}")
+        quat = np.asarray(orientation, dtype=np.float64)
+        if quat.shape != (4,) or not np.isclose(np.linalg.norm(quat), 1.0, atol=1e-6):
+            raise ValueError(f"orientation must be a unit quaternion (w, x, y, z), got {quat}")
+        if self._dmc_obs is None:
+            raise RuntimeError("call reset() before drop_at()")
+        quadruped._find_non_contacting_height(self.physics, quat)
+        self._dmc_obs = self._dmc.task.get_observation(self.physics)
+        return self._observation()
+
     def _image(self) -> np.ndarray:
         if self._camera is None:
             return self._blank_image()

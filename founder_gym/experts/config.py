@@ -44,6 +44,9 @@ class ExpertConfig:
             critic bootstraps) after this many steps and the env is reset; evaluations
             always run whole episodes. More resets per sample for tasks whose outcome is
             decided right after the reset. None: the env's episode length.
+        tilt_curriculum: the quadruped's training resets start near upright and tilt ever
+            more, up to upside down at this fraction of ``steps``; the task's own random
+            orientation after it (:mod:`founder_gym.experts.curriculum`). 0: none.
         init_critic_updates: for a run warm-started from another expert's actor
             (``train_expert(init_from=...)``), the first updates train the critics only, so
             that the actor is not pulled by critics that have not yet valued it. The
@@ -76,6 +79,7 @@ class ExpertConfig:
     torch_threads: int = 1
     stop_at: float | None = None
     train_episode_steps: int | None = None
+    tilt_curriculum: float = 0.0
     init_critic_updates: int = 10_000
     init_alpha_warm: float = 1e-3
 
@@ -97,6 +101,8 @@ class ExpertConfig:
             raise ValueError(
                 f"init_critic_updates must be an int >= 0, got {self.init_critic_updates!r}"
             )
+        if not 0.0 <= self.tilt_curriculum <= 1.0:
+            raise ValueError(f"tilt_curriculum must be in [0, 1], got {self.tilt_curriculum}")
         if not (self.init_alpha > 0 and self.init_alpha_warm > 0):
             raise ValueError(
                 f"init_alpha and init_alpha_warm must be > 0, got {self.init_alpha}, "
@@ -196,6 +202,14 @@ TASK_STOP: dict[str, float] = {
 # at a random orientation at each reset, and whether it ends upright is decided in its first
 # ~40 steps: once it lies on its back, no motion we searched rolls it over (results/issue15).
 # 150-step training episodes give SAC 3.3x more of those landings per env step than 500.
+# Initial-state curriculum (ExpertConfig.tilt_curriculum) per task: the quadruped starts
+# near upright and is tilted ever more over the first half of its run.
+TASK_TILT_CURRICULUM: dict[str, float] = {
+    "quadruped-stand": 0.5,
+    "quadruped-walk": 0.5,
+    "quadruped-run": 0.5,
+}
+
 TASK_TRAIN_EPISODE: dict[str, int] = {
     "quadruped-stand": 150,
     "quadruped-walk": 150,
@@ -213,12 +227,13 @@ TASK_INIT: dict[str, str] = {
 
 def task_config(task: str, name: str = "small", **overrides: object) -> ExpertConfig:
     """Preset ``name`` with, for the ``small`` preset (the shipped experts'), the task's step
-    budget, early-stop score and training-episode cut where it has them."""
+    budget, early-stop score, training-episode cut and tilt curriculum where it has them."""
     given = (
         {
             "steps": TASK_STEPS.get(task),
             "stop_at": TASK_STOP.get(task),
             "train_episode_steps": TASK_TRAIN_EPISODE.get(task),
+            "tilt_curriculum": TASK_TILT_CURRICULUM.get(task),
         }
         if name == "small"
         else {}

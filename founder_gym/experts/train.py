@@ -36,6 +36,7 @@ from tqdm import tqdm
 from founder_gym.common.checkpoint_io import load_weights, read_weights
 from founder_gym.common.errors import CheckpointError
 from founder_gym.experts.config import ExpertConfig
+from founder_gym.experts.curriculum import max_tilt, tilted_orientation
 from founder_gym.experts.evaluate import PIXEL_FREE, evaluate_expert
 from founder_gym.experts.replay import ReplayBuffer
 from founder_gym.experts.sac import SAC
@@ -207,7 +208,17 @@ def train_expert(
     bar = tqdm(
         total=config.steps, initial=step, desc=f"expert {task}", unit="step", disable=not progress
     )
-    obs, _ = env.reset(seed=int(rng.integers(2**31)))
+    curriculum_steps = round(config.tilt_curriculum * config.steps)
+
+    def reset() -> dict[str, Any]:
+        """A training episode's first observation (tilted while the curriculum lasts)."""
+        first, _ = env.reset(seed=int(rng.integers(2**31)))
+        tilt = max_tilt(step, curriculum_steps)
+        if tilt is not None:
+            first = env.unwrapped.drop_at(tilted_orientation(tilt, rng))
+        return first
+
+    obs = reset()
     episode_return, episode_steps = 0.0, 0
     cut = config.train_episode_steps
     try:
@@ -227,7 +238,7 @@ def train_expert(
                 recent = [*recent, episode_return][-RECENT_EPISODES:]
                 writer.add_scalar("episode/return", episode_return, step)
                 bar.set_postfix(ret=f"{np.mean(recent):.0f}")
-                obs, _ = env.reset(seed=int(rng.integers(2**31)))
+                obs = reset()
                 episode_return, episode_steps = 0.0, 0
             metrics = {}
             if step >= config.learning_starts:
@@ -267,7 +278,7 @@ def train_expert(
                     },
                 )
                 # The next episode starts fresh after a resume: so does this one.
-                obs, _ = env.reset(seed=int(rng.integers(2**31)))
+                obs = reset()
                 episode_return, episode_steps = 0.0, 0
     finally:
         bar.close()
