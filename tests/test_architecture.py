@@ -10,7 +10,7 @@ relative ones resolved) are compared with the layering of the pipeline:
   (each may import the stages to its left, never one to its right) and the top-level
   modules ``tasks``, ``registry`` and ``reports``;
 - ``methods`` (the reward methods; the folder may not exist yet);
-- top floor: ``agents``, ``baselines``, ``eval``, ``serve``, ``cli`` and ``demo``.
+- top floor: ``agents``, ``baselines``, ``eval``, ``serve``, ``study``, ``cli`` and ``demo``.
 
 Rules: no lower-floor or ground-floor module imports ``methods``, the top floor or the root
 package ``founder_gym`` itself (its ``__init__`` re-exports ``eval``);
@@ -33,7 +33,7 @@ REPO_DIR = PACKAGE_DIR.parent
 STAGES = ("envs", "experts", "data", "vlm", "worldmodel", "grounding", "behavior")
 LOWER_TOP_LEVEL = ("tasks", "registry", "reports")
 METHODS = "methods"
-TOP = ("agents", "baselines", "eval", "serve", "cli", "demo")
+TOP = ("agents", "baselines", "eval", "serve", "study", "cli", "demo")
 LOWER = ("common", *STAGES, *LOWER_TOP_LEVEL)
 MAX_LINES = 500
 

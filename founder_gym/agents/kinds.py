@@ -18,8 +18,14 @@ from typing import Any
 def _founder_method(path: Path) -> str:
     from founder_gym.methods import METHODS
 
-    reward = json.loads((path / "agent.json").read_text()).get("reward")
-    return METHODS[reward].title if reward in METHODS else f"? ({reward})"
+    meta = json.loads((path / "agent.json").read_text())
+    reward = meta.get("reward")
+    title = METHODS[reward].title if reward in METHODS else f"? ({reward})"
+    return f"{title} {UNIVERSAL_SUFFIX}" if meta.get("universal") else title
+
+
+# A universal agent's column: its method's title and this (one policy for every prompt).
+UNIVERSAL_SUFFIX = "(universal)"
 
 
 def _td3_method(path: Path) -> str:

@@ -66,7 +66,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     g.set_defaults(func=_ground)
 
 
-def _stage_steps(items: list[str]) -> dict[str, int]:
+def parse_stage_steps(items: list[str]) -> dict[str, int]:
     """The ``--stage-steps STAGE=STEPS ...`` budgets as a dict."""
     out = {}
     for item in items:
@@ -91,7 +91,7 @@ def _learn(args: argparse.Namespace, console: Console) -> int:
         )
     if args.from_universal and args.universal:
         raise ValueError("--from-universal fine-tunes a prompt's policy: give a prompt")
-    stage_steps = _stage_steps(args.stage_steps)
+    stage_steps = parse_stage_steps(args.stage_steps)
     with_stage_steps(stage_preset(args.preset), stage_steps)  # refuse bad names early
     agent = Founder(
         args.env,

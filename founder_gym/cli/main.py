@@ -24,12 +24,14 @@ Subcommands:
     doctor       the health of every stage of a run (held-out diagnostic vs its reference)
     prompt-video render an 8-frame prompt video of a saved expert
     serve        a local page: type a prompt, see its goal, a rollout and the comparison
+    study        one domain's study: every method, task and seed, compared, into results/
+    readme-tables  rewrite the README's result tables from results/
 
 ``tasks``, ``demo`` and ``tour`` live here; every stage's commands live in a module of
 ``founder_gym.cli`` with an ``add_commands`` function: ``data`` (collect, dataset), ``expert`` (expert), ``vlm``
 (embed, vlm), ``worldmodel`` (pretrain wm, encode), ``grounding`` (pretrain mapping, pretrain
 distance), ``agents`` (learn, ground), ``baselines`` (baseline), ``eval`` (evaluate, compare,
-prompt-set, report, prompt-video), ``reward_eval`` (reward-eval), ``doctor`` (doctor) and ``serve`` (serve).
+prompt-set, report, prompt-video), ``reward_eval`` (reward-eval), ``doctor`` (doctor), ``serve`` (serve) and ``study`` (study, readme-tables).
 
 Data-parallel training: ``torchrun --nproc-per-node N founder-gym pretrain wm|mapping|distance
 ...`` or ``... founder-gym learn ...`` trains over N processes
@@ -59,6 +61,7 @@ from founder_gym.cli import (
     grounding,
     reward_eval,
     serve,
+    study,
     vlm,
     worldmodel,
 )
@@ -123,6 +126,7 @@ def build_parser() -> argparse.ArgumentParser:
     reward_eval.add_commands(sub)
     doctor.add_commands(sub)
     serve.add_commands(sub)
+    study.add_commands(sub)
     return parser
 
 
@@ -166,6 +170,7 @@ def _join_data_parallel(args: argparse.Namespace) -> bool:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``founder-gym`` console script."""
     args = build_parser().parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)  # the command, as typed
     # Piped or captured output gets wide lines instead of rich's 80-column wrapping.
     console = Console() if sys.stdout.isatty() else Console(width=PIPED_WIDTH)
     user_errors = _user_errors()

@@ -18,11 +18,12 @@ from typing import Any
 
 import numpy as np
 
-from founder_gym.agents.kinds import method_of
+from founder_gym.agents.kinds import UNIVERSAL_SUFFIX, method_of
 from founder_gym.methods import METHODS
 
 COLUMN_ORDER = (
     *(entry.title for entry in METHODS.values()),
+    *(f"{entry.title} {UNIVERSAL_SUFFIX}" for entry in METHODS.values()),
     "TD3",
     "TD3+BC",
     "IQL",

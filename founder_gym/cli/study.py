@@ -1,0 +1,91 @@
+"""CLI commands ``study`` (one domain's comparison of every method, resumable) and
+``readme-tables`` (the README's result tables rewritten from ``results/``)."""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+
+from rich.console import Console
+
+
+def add_commands(sub: argparse._SubParsersAction) -> None:
+    """Register ``study`` and ``readme-tables``."""
+    p = sub.add_parser("study", help="one domain's study: every method, task and seed, compared")
+    p.add_argument("domain", help="cheetah, walker, stickman, quadruped, kitchen, crafter, reach")
+    p.add_argument("--preset", default="small", help="tiny, small (default) or paper")
+    p.add_argument("--tasks", nargs="+", help="tasks (default: the paper's of the domain)")
+    p.add_argument("--methods", nargs="+", help="model-based methods (default: the paper's)")
+    p.add_argument("--no-universal", action="store_true", help="leave out the universal policy")
+    p.add_argument("--td3-steps", type=int, help="TD3's gradient steps (0: left out)")
+    p.add_argument("--hilp-steps", type=int, help="HILP's gradient steps (0: left out)")
+    p.add_argument("--seeds", nargs="+", type=int)
+    p.add_argument("--episodes", type=int, help="evaluation episodes per agent and task")
+    p.add_argument(
+        "--stage-steps", nargs="+", metavar="STAGE=STEPS", help="FOUNDER's stage budgets"
+    )
+    p.add_argument("--dataset", help="an existing dataset (default: collect the domain's recipe)")
+    p.add_argument("--recipe", help="the recipe to collect (default cpu-small-DOMAIN)")
+    p.add_argument("--jobs", type=int, help="agents trained side by side (default 2)")
+    p.add_argument("--model", help="the mini VLM's weights file (default: the shipped one)")
+    p.add_argument("--root", help="study folder (default runs/study/DOMAIN)")
+    p.add_argument("--out", help="results folder (default results/DOMAIN)")
+    p.add_argument("--plan", action="store_true", help="print the jobs and what is done; run none")
+    p.set_defaults(func=_study)
+
+    q = sub.add_parser("readme-tables", help="rewrite the README's result tables from results/")
+    q.add_argument("--readme", default="README.md")
+    q.add_argument("--results", default="results")
+    q.set_defaults(func=_tables)
+
+
+def _study(args: argparse.Namespace, console: Console) -> int:
+    from pathlib import Path
+
+    from founder_gym.cli.agents import parse_stage_steps
+    from founder_gym.study import run_study
+    from founder_gym.study.config import study_preset
+    from founder_gym.study.plan import StudyLayout, plan_study
+
+    config = study_preset(
+        args.preset,
+        args.domain,
+        tasks=tuple(args.tasks) if args.tasks else None,
+        methods=tuple(args.methods) if args.methods else None,
+        universal=False if args.no_universal else None,
+        td3_steps=args.td3_steps,
+        hilp_steps=args.hilp_steps,
+        seeds=tuple(args.seeds) if args.seeds else None,
+        episodes=args.episodes,
+        stage_steps=parse_stage_steps(args.stage_steps) if args.stage_steps else None,
+        dataset=args.dataset,
+        recipe=args.recipe,
+        jobs=args.jobs,
+        vlm_weights=args.model,
+    )
+    if args.plan:
+        layout = StudyLayout(Path(args.root) if args.root else Path("runs/study") / args.domain)
+        for job in plan_study(config, layout):
+            mark = "done" if job.is_done() else ("solo" if job.solo else "    ")
+            console.print(f"[{mark}] {job.name}", markup=False, highlight=False)
+        return 0
+    command = "founder-gym " + " ".join(shlex.quote(a) for a in args.argv)
+    summary, results = run_study(config, args.root, args.out, command)
+    console.print(
+        f"{len(summary.ran)} jobs ran, {len(summary.kept)} were done before; wrote {results}"
+    )
+    if not summary.ok:
+        console.print(
+            f"[red]failed: {sorted(summary.failed)}; left out: {len(summary.blocked)} jobs "
+            "waiting for them. Rerun the same command to continue.[/red]"
+        )
+        return 1
+    return 0
+
+
+def _tables(args: argparse.Namespace, console: Console) -> int:
+    from founder_gym.study.results import update_readme
+
+    domains = update_readme(args.readme, args.results)
+    console.print(f"rewrote the tables of {', '.join(domains) or 'no domain'} in {args.readme}")
+    return 0

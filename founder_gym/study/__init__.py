@@ -1,0 +1,38 @@
+"""One study per domain: the paper's comparison at a budget that fits the machine.
+
+- :mod:`.config`: what a study runs (:class:`~.config.StudyConfig`, presets);
+- :mod:`.plan`: the study as ``founder-gym`` jobs with their waits and done files;
+- :mod:`.runner`: running the jobs, side by side where they may, resumably;
+- :mod:`.results`: the committed result files and the README's tables.
+
+``founder-gym study DOMAIN`` runs :func:`run_study`.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from founder_gym.study.config import StudyConfig
+from founder_gym.study.plan import StudyLayout, plan_study
+from founder_gym.study.results import write_results
+from founder_gym.study.runner import RunSummary, run_jobs
+
+
+def run_study(
+    config: StudyConfig,
+    root: str | Path | None = None,
+    out: str | Path | None = None,
+    command: str = "",
+    progress: bool = True,
+) -> tuple[RunSummary, Path]:
+    """Run (or continue) ``config``'s study in ``root`` (default ``runs/study/{domain}``) and
+    write its results to ``out`` (default ``results/{domain}``)."""
+    layout = StudyLayout(Path(root) if root else Path("runs/study") / config.domain)
+    layout.root.mkdir(parents=True, exist_ok=True)
+    (layout.root / "study_config.json").write_text(json.dumps(config.to_json(), indent=1))
+    summary = run_jobs(plan_study(config, layout), layout.root, config.jobs, progress=progress)
+    results = write_results(
+        config, layout, Path(out) if out else Path("results") / config.domain, command, summary
+    )
+    return summary, results

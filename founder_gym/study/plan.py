@@ -1,0 +1,217 @@
+"""A study as a list of jobs: each a ``founder-gym`` command, the files that say it is done,
+and the jobs it waits for (:func:`plan_study`).
+
+Folders of a study ``ROOT`` (default ``runs/study/{domain}``)::
+
+    ROOT/run/                     the shared pretraining (FOUNDER's run folder)
+    ROOT/agents/{name}/           one saved agent each, with eval/{task}-v0-seed0.json
+    ROOT/hilp/                    HILP's shared pretraining
+    ROOT/logs/{job}.log           each job's output
+
+Order: the dataset; then the first agent of each model-based method, one after another
+(the first trains the shared stages, each method's first what only it needs: GenRL's own
+world model and connector, WM-CLIP's reverse map) with every core; then every other agent
+side by side, one thread each; each agent's evaluation after it; the first HILP agent
+before the others (its pretraining is shared); the comparison, the reward-consistency
+tables and the report at the end.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from founder_gym.study.config import StudyConfig
+
+UNIVERSAL = "universal"
+
+
+@dataclass(frozen=True)
+class Job:
+    """One command of the study.
+
+    Attributes:
+        name: unique, readable (``learn genrl cheetah-run seed1``); its log's name.
+        argv: the ``founder-gym`` arguments.
+        done: files whose existence means the job is done (empty: always run it; such
+            commands are quick or resume by themselves).
+        after: names of the jobs that must have ended first.
+        solo: runs with no other job beside it, with every core.
+    """
+
+    name: str
+    argv: tuple[str, ...]
+    done: tuple[Path, ...] = ()
+    after: tuple[str, ...] = ()
+    solo: bool = False
+
+    def is_done(self) -> bool:
+        return bool(self.done) and all(p.exists() for p in self.done)
+
+
+@dataclass(frozen=True)
+class StudyLayout:
+    """Where a study's files go."""
+
+    root: Path
+
+    @property
+    def run(self) -> Path:
+        return self.root / "run"
+
+    @property
+    def agents(self) -> Path:
+        return self.root / "agents"
+
+    @property
+    def hilp(self) -> Path:
+        return self.root / "hilp"
+
+    @property
+    def logs(self) -> Path:
+        return self.root / "logs"
+
+    def agent(self, method: str, task: str | None, seed: int) -> Path:
+        middle = f"-{task}" if task else ""
+        return self.agents / f"{method}{middle}-seed{seed}"
+
+
+def _eval_job(agent: Path, task: str, episodes: int, after: str) -> Job:
+    return Job(
+        f"evaluate {agent.name} {task}",
+        ("evaluate", str(agent), "--task", task, "--episodes", str(episodes), "--seed", "0"),
+        (agent / "eval" / f"{task}-v0-seed0.json",),
+        (after,),
+    )
+
+
+def plan_study(config: StudyConfig, layout: StudyLayout) -> list[Job]:
+    """Every job of ``config``'s study in ``layout``, in an order that respects ``after``."""
+    data = str(config.dataset_dir)
+    vlm = ("--model", config.vlm_weights) if config.vlm_weights else ()
+    stages = tuple(f"{k}={v}" for k, v in config.stage_steps.items())
+    stage_args = ("--stage-steps", *stages) if stages else ()
+    common = ("--dataset", data, "--preset", config.preset)
+    jobs: list[Job] = []
+    start: tuple[str, ...] = ()
+    if config.dataset is None:
+        jobs.append(
+            Job(
+                "collect",
+                (
+                    "collect",
+                    config.domain,
+                    "--recipe",
+                    config.recipe_name,
+                    "--out",
+                    data,
+                    "--workers",
+                    str(config.workers),
+                ),
+                solo=True,
+            )
+        )
+        start = ("collect",)
+    learn = ("learn", config.domain, *common, "--run", str(layout.run), *stage_args, *vlm)
+    chain = start  # each method's first agent waits for the one before
+    for method in config.methods:
+        first: str | None = None
+        for task in config.task_names:
+            for seed in config.seeds:
+                out = layout.agent(method, task, seed)
+                name = f"learn {method} {task} seed{seed}"
+                argv = (*learn, "--task", task, "--reward", method, "--seed", str(seed))
+                jobs.append(
+                    Job(
+                        name,
+                        (*argv, "--out", str(out)),
+                        (out / "agent.json",),
+                        chain if first is None else (first,),
+                        solo=first is None,
+                    )
+                )
+                jobs.append(_eval_job(out, task, config.episodes, name))
+                if first is None:
+                    first, chain = name, (name,)
+    if config.universal:
+        for seed in config.seeds:
+            out = layout.agent(UNIVERSAL, None, seed)
+            name = f"learn universal seed{seed}"
+            argv = (*learn, "--universal", "--seed", str(seed), "--out", str(out))
+            jobs.append(Job(name, argv, (out / "agent.json",), chain))
+            jobs += [_eval_job(out, t, config.episodes, name) for t in config.task_names]
+    for kind, steps in (("td3", config.td3_steps), ("hilp", config.hilp_steps)):
+        if not steps:
+            continue
+        first = None
+        for task in config.task_names:
+            for seed in config.seeds:
+                out = layout.agent(kind, task, seed)
+                name = f"baseline {kind} {task} seed{seed}"
+                argv = (
+                    "baseline",
+                    kind,
+                    *common,
+                    "--task",
+                    task,
+                    "--seed",
+                    str(seed),
+                    "--steps",
+                    str(steps),
+                    "--out",
+                    str(out),
+                    *vlm,
+                )
+                if kind == "hilp":
+                    argv = (*argv, "--pretrain-dir", str(layout.hilp))
+                waits = start if first is None or kind == "td3" else (first,)
+                jobs.append(Job(name, argv, (out / f"{kind}.json",), waits, solo=first is None))
+                jobs.append(_eval_job(out, task, config.episodes, name))
+                first = first or name
+    random = layout.agents / "random"
+    jobs.append(
+        Job(
+            "baseline random",
+            ("baseline", "random", "--out", str(random)),
+            (random / "random.json",),
+        )
+    )
+    jobs += [_eval_job(random, t, config.episodes, "baseline random") for t in config.task_names]
+    learnt = tuple(j.name for j in jobs if j.name.startswith("learn "))
+    if config.reward_eval and config.methods:
+        for task in config.task_names:
+            jobs.append(
+                Job(
+                    f"reward-eval {task}",
+                    (
+                        "reward-eval",
+                        str(layout.run),
+                        "--task",
+                        task,
+                        "--methods",
+                        *config.methods,
+                        "--episodes",
+                        str(config.episodes),
+                        *vlm,
+                    ),
+                    (layout.run / "reward_eval" / f"{task}.json",),
+                    learnt,
+                )
+            )
+    return jobs
+
+
+def check_plan(jobs: list[Job]) -> None:
+    """Every job's name is unique and each waits only for jobs listed before it.
+
+    Raises:
+        ValueError: a repeated name or a wait for an unknown or later job.
+    """
+    seen: set[str] = set()
+    for job in jobs:
+        if job.name in seen:
+            raise ValueError(f"two jobs are named {job.name!r}")
+        missing = [a for a in job.after if a not in seen]
+        if missing:
+            raise ValueError(f"job {job.name!r} waits for {missing}, not listed before it")
+        seen.add(job.name)

@@ -1,0 +1,151 @@
+"""A study's committed results: small files only, never weights or datasets.
+
+``results/{domain}/`` gets::
+
+    comparison.md / .json / .png     every method's normalized score per task (mean, std
+                                     over seeds), the `founder-gym compare` table
+    reward_eval/{task}.md / .json    the reward-consistency table (the paper's Table 3)
+    evals/{agent}/{task}-v0-seed0.json   each agent's evaluation
+    study.json                       the command, commit, config, machine, wall times
+
+:func:`update_readme` rewrites the README's result tables from those files.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import shutil
+import subprocess
+import time
+from pathlib import Path
+from typing import Any
+
+from founder_gym.study.config import StudyConfig
+from founder_gym.study.plan import StudyLayout
+from founder_gym.study.runner import JOBS_LOG, RunSummary
+
+README_BEGIN = "<!-- study:{domain} -->"
+README_END = "<!-- /study:{domain} -->"
+RESULTS_HEADING = "## Results"
+
+
+def _commit() -> str | None:
+    try:
+        out = subprocess.run(
+            ["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True, timeout=10
+        )
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return out.stdout.strip() or None
+
+
+def _cpu() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def _wall_times(root: Path) -> dict[str, float]:
+    """Seconds of each job that ran, over every run of the study (the last one counts)."""
+    times: dict[str, float] = {}
+    log = root / JOBS_LOG
+    if log.is_file():
+        for line in log.read_text().splitlines():
+            entry = json.loads(line)
+            if entry["status"] == "ran":
+                times[entry["job"]] = entry["seconds"]
+    return times
+
+
+def write_results(
+    config: StudyConfig, layout: StudyLayout, out: str | Path, command: str, summary: RunSummary
+) -> Path:
+    """Write the study's result files to ``out`` (see the module doc); returns ``out``."""
+    from founder_gym.eval.compare import comparison, to_markdown
+    from founder_gym.eval.plots import plot_comparison
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    agents = sorted(p for p in layout.agents.iterdir() if (p / "eval").is_dir())
+    evals_dir = out / "evals"
+    shutil.rmtree(evals_dir, ignore_errors=True)
+    for agent in agents:
+        for path in sorted((agent / "eval").glob("*.json")):
+            (evals_dir / agent.name).mkdir(parents=True, exist_ok=True)
+            shutil.copy2(path, evals_dir / agent.name / path.name)
+    result = comparison(agents, list(config.task_names))
+    (out / "comparison.md").write_text(to_markdown(result) + "\n")
+    (out / "comparison.json").write_text(json.dumps(result, indent=2) + "\n")
+    plot_comparison(result, out / "comparison.png")
+    reward_dir = layout.run / "reward_eval"
+    copied = []
+    for task in config.task_names:
+        for suffix in (".md", ".json"):
+            source = reward_dir / f"{task}{suffix}"
+            if source.is_file():
+                (out / "reward_eval").mkdir(exist_ok=True)
+                shutil.copy2(source, out / "reward_eval" / source.name)
+                copied.append(source.name)
+    times = _wall_times(layout.root)
+    record: dict[str, Any] = {
+        "command": command,
+        "commit": _commit(),
+        "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "cpu": _cpu(),
+        "config": config.to_json(),
+        "dataset": str(config.dataset_dir),
+        "agents": [a.name for a in agents],
+        "reward_eval": copied,
+        "wall_seconds": {"total": round(sum(times.values()), 1), "jobs": times},
+        "incomplete": {"failed": sorted(summary.failed), "blocked": sorted(summary.blocked)},
+    }
+    (out / "study.json").write_text(json.dumps(record, indent=2) + "\n")
+    return out
+
+
+def readme_block(domain: str, results: Path) -> str:
+    """The README block of ``domain``: its comparison table and where it came from."""
+    study = json.loads((results / "study.json").read_text())
+    table = (results / "comparison.md").read_text().strip()
+    minutes = study["wall_seconds"]["total"] / 60
+    commit = (study.get("commit") or "unknown")[:10]
+    lines = [
+        README_BEGIN.format(domain=domain),
+        f"**{domain}** (normalized score, mean +- std over seeds; `{results}/comparison.json`,"
+        f" made by `{study['command']}` at commit {commit}, {minutes:.0f} min of jobs on "
+        f"{study['cpu']}):",
+        "",
+        table,
+        README_END.format(domain=domain),
+    ]
+    return "\n".join(lines)
+
+
+def update_readme(readme: str | Path, results_root: str | Path = "results") -> list[str]:
+    """Rewrite each domain's block in ``readme`` from ``results_root/{domain}/`` (a domain
+    without a block gets one at the end of its "Results" section); returns the domains."""
+    readme, results_root = Path(readme), Path(results_root)
+    text = readme.read_text()
+    domains = sorted(p.parent.name for p in results_root.glob("*/study.json"))
+    for domain in domains:
+        block = readme_block(domain, results_root / domain)
+        begin, end = README_BEGIN.format(domain=domain), README_END.format(domain=domain)
+        if begin in text and end in text:
+            head, rest = text.split(begin, 1)
+            text = head + block + rest.split(end, 1)[1]
+        elif RESULTS_HEADING in text:
+            head, rest = text.split(RESULTS_HEADING, 1)
+            nxt = rest.find("\n## ")
+            section, tail = (rest, "") if nxt < 0 else (rest[:nxt], rest[nxt:])
+            text = head + RESULTS_HEADING + section.rstrip("\n") + "\n\n" + block + "\n" + tail
+        else:
+            text = text.rstrip("\n") + f"\n\n{RESULTS_HEADING}\n\n{block}\n"
+    tmp = readme.with_name(f".{readme.name}.tmp")
+    tmp.write_text(text)
+    tmp.replace(readme)
+    return domains

@@ -1,0 +1,106 @@
+"""``founder-gym study``: the plan of a domain's study, a tiny study of the toy task run end
+to end (and resumed: a second run keeps every job), its result files and the README's
+tables rewritten from them."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from founder_gym.cli.main import main
+from founder_gym.data.collect import collect
+from founder_gym.data.recipes import Part
+from founder_gym.study.config import StudyConfig, default_tasks, study_preset
+from founder_gym.study.plan import Job, StudyLayout, check_plan, plan_study
+from founder_gym.study.results import update_readme
+
+
+def test_a_cheetah_study_plans_every_method_task_and_seed(tmp_path):
+    config = study_preset("small", "cheetah")
+    assert config.task_names == ("cheetah-stand", "cheetah-run", "cheetah-flip")
+    jobs = plan_study(config, StudyLayout(tmp_path))
+    check_plan(jobs)
+    names = [j.name for j in jobs]
+    learnt = [n for n in names if n.startswith("learn ")]
+    assert len(learnt) == 5 * 3 * 2 + 2  # 5 methods x 3 tasks x 2 seeds + universal x 2 seeds
+    assert sum(n.startswith("baseline td3") for n in names) == 6
+    assert sum(n.startswith("baseline hilp") for n in names) == 6
+    assert sum(n.startswith("evaluate ") for n in names) == 30 + 2 * 3 + 6 + 6 + 3
+    assert names[0] == "collect"
+    by_name = {j.name: j for j in jobs}
+    # each method's first agent runs alone, after the one before; the others after it
+    firsts = [f"learn {m} cheetah-stand seed0" for m in config.methods]
+    assert all(by_name[n].solo for n in firsts)
+    assert by_name[firsts[1]].after == (firsts[0],)
+    assert by_name["learn genrl cheetah-run seed1"].after == ("learn genrl cheetah-stand seed0",)
+    assert by_name["baseline hilp cheetah-run seed1"].after == (
+        "baseline hilp cheetah-stand seed0",
+    )
+    assert "--pretrain-dir" in by_name["baseline hilp cheetah-run seed1"].argv
+    assert set(by_name["reward-eval cheetah-run"].after) == set(learnt)
+    given = plan_study(study_preset("small", "cheetah", dataset="D"), StudyLayout(tmp_path))
+    assert "collect" not in [j.name for j in given]
+    assert default_tasks("kitchen") == tuple(f"kitchen-{t}" for t in
+        ("light", "slide", "microwave", "burner", "kettle"))  # fmt: skip
+
+
+def test_bad_study_configs_name_the_problem():
+    cases = [
+        ({"tasks": ("walker-run",)}, "not tasks of cheetah"),
+        ({"methods": ("dreamer",)}, "unknown methods"),
+        ({"stage_steps": {"critic": 3}}, "unknown stages"),
+        ({"seeds": (0, 0)}, "distinct seeds"),
+        ({"episodes": 0}, "episodes must be a positive int"),
+        ({"td3_steps": -1}, "td3_steps must be an int >= 0"),
+    ]
+    for fields, message in cases:
+        with pytest.raises(ValueError, match=message):
+            StudyConfig("cheetah", **fields)
+    with pytest.raises(KeyError, match="unknown domain"):
+        StudyConfig("chess")
+    with pytest.raises(ValueError, match="unknown study options"):
+        study_preset("small", "cheetah", budget=3)
+    with pytest.raises(ValueError, match="unknown study preset"):
+        study_preset("huge", "cheetah")
+    with pytest.raises(ValueError, match="waits for"):
+        check_plan([Job("b", (), after=("a",)), Job("a", ())])
+
+
+def test_a_tiny_reach_study_runs_resumes_and_writes_its_results(tmp_path, capsys):
+    data = tmp_path / "reach-v0"
+    collect("reach", [Part("random", "reach-center", 600)], data, progress=False)
+    root, out = tmp_path / "study", tmp_path / "results" / "reach"
+    args = ["study", "reach", "--preset", "tiny", "--tasks", "reach-top-left", "--dataset",
+            str(data), "--root", str(root), "--out", str(out)]  # fmt: skip
+    assert main(args) == 0
+    capsys.readouterr()
+    assert main([*args, "--plan"]) == 0
+    assert all(line.startswith("[done]") for line in capsys.readouterr().out.splitlines())
+    result = json.loads((out / "comparison.json").read_text())
+    assert result["tasks"] == ["reach-top-left"]
+    assert set(result["methods"]) == {"FOUNDER", "FOUNDER (universal)", "random"}
+    for method in result["methods"]:
+        assert result["cells"]["reach-top-left"][method]["seeds"] == 1
+    assert (out / "comparison.png").stat().st_size > 0
+    evals = sorted(p.relative_to(out).as_posix() for p in (out / "evals").rglob("*.json"))
+    assert evals == [
+        f"evals/{agent}/reach-top-left-v0-seed0.json"
+        for agent in ("random", "temporal_distance-reach-top-left-seed0", "universal-seed0")
+    ]
+    study = json.loads((out / "study.json").read_text())
+    assert study["command"].startswith("founder-gym study reach --preset tiny")
+    assert study["wall_seconds"]["total"] > 0 and not study["incomplete"]["failed"]
+    # a second run keeps every job
+    assert main(args) == 0
+    ran = [json.loads(line) for line in (root / "jobs.jsonl").read_text().splitlines()]
+    assert [e["status"] for e in ran[len(ran) // 2 :]] == ["kept"] * (len(ran) // 2)
+    # the README's block is written, then rewritten in place
+    readme = tmp_path / "README.md"
+    readme.write_text("# x\n\n## Results\n\nintro\n\n## Layout\n\nlayout\n")
+    assert update_readme(readme, tmp_path / "results") == ["reach"]
+    first = readme.read_text()
+    assert first.index("<!-- study:reach -->") < first.index("## Layout")
+    assert "| reach-top-left |" in first and "intro" in first
+    update_readme(readme, tmp_path / "results")
+    assert readme.read_text() == first
