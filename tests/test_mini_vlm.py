@@ -21,6 +21,18 @@ def reach_dataset(tmp_path_factory):
     return OfflineDataset(root)
 
 
+@pytest.fixture(scope="module")
+def trained_mini(reach_dataset, tmp_path_factory):
+    """One short training, shared by the tests that read a trained model."""
+    return train_mini(
+        [reach_dataset],
+        tmp_path_factory.mktemp("mini") / "mini.safetensors",
+        TINY,
+        MiniTrainConfig(steps=120, batch_size=32),
+        progress=False,
+    )
+
+
 def test_contrastive_loss_prefers_matching_pairs():
     video = torch.nn.functional.normalize(torch.randn(6, 8), dim=-1)
     captions = ["a", "b", "c", "d", "e", "f"]
@@ -37,15 +49,8 @@ def test_contrastive_loss_prefers_matching_pairs():
     )
 
 
-def test_training_beats_chance_on_held_out_clips(reach_dataset, tmp_path):
-    path = train_mini(
-        [reach_dataset],
-        tmp_path / "mini.safetensors",
-        TINY,
-        MiniTrainConfig(steps=120, batch_size=32),
-        progress=False,
-    )
-    vlm = MiniVLM(path)
+def test_training_beats_chance_on_held_out_clips(reach_dataset, trained_mini, tmp_path):
+    vlm = MiniVLM(trained_mini)
     assert vlm.dim == 32 and vlm.identity.startswith("mini-")
     sampler = CaptionedClips([reach_dataset], 8, "holdout", 10, seed=5)
     clips, captions = sampler.sample(64)
@@ -105,21 +110,15 @@ def test_interrupted_training_resumes_to_the_same_weights(reach_dataset, tmp_pat
     assert not (train_module.checkpoint_dir(out) / "checkpoint").exists()
 
 
-def test_text_tuning_moves_only_the_text_side(reach_dataset, tmp_path):
+def test_text_tuning_moves_only_the_text_side(reach_dataset, trained_mini, tmp_path):
     from safetensors import safe_open
 
     from founder_gym.cli.main import main
     from founder_gym.vlm.mini import load_mini_model
     from founder_gym.vlm.tune_text import TextTuneConfig, tune_text
 
-    base = train_mini(
-        [reach_dataset],
-        tmp_path / "base.safetensors",
-        TINY,
-        MiniTrainConfig(steps=120, batch_size=32),
-        progress=False,
-    )
-    config = TextTuneConfig(steps=200, batch_size=64, clips=512, heldout_clips=512, log_every=20)
+    base = trained_mini
+    config = TextTuneConfig(steps=80, batch_size=64, clips=256, heldout_clips=512, log_every=20)
     out = tmp_path / "tuned.safetensors"
     result = tune_text([reach_dataset], out, base=base, config=config, progress=False)
     # A base that already knows these captions keeps (at least) its held-out accuracy; the

@@ -217,8 +217,10 @@ class ServeSession:
     # -- helpers -------------------------------------------------------------------------
 
     def _vlm(self) -> Any:
+        """The VLM that grounds prompts: the given one, else the agent's (loaded with the
+        weights it recorded), else the shipped mini VLM."""
         if self.vlm is None:
-            self.vlm = self.agent_meta["vlm"]["name"] if self.agent_meta is not None else "mini"
+            self.vlm = self._universal().vlm if self.agent_dir is not None else "mini"
         return self.vlm
 
     def _universal(self) -> Any:
