@@ -38,13 +38,16 @@ def screenshot(run: str, agent: str, prompt: str, task: str, out: Path, width: i
             Select(driver.find_element("id", "task")).select_by_value(task)
             driver.find_element("id", "run-agent").click()
             deadline = time.time() + WAIT_S
-            while time.time() < deadline and not driver.execute_script(loaded, "reward-plot"):
+            shown = ("reward-plot", "comparison-chart-image")
+            while time.time() < deadline and not all(
+                driver.execute_script(loaded, i) for i in shown
+            ):
                 if "error" in driver.find_element("id", "message").get_attribute("class"):
                     raise RuntimeError(driver.find_element("id", "message").text)
                 time.sleep(0.5)
             time.sleep(1.0)
             height = driver.execute_script("return document.body.scrollHeight")
-            driver.set_window_size(width, height + 40)
+            driver.set_window_size(width, height + 400)  # the window's frame is not page
             out.parent.mkdir(parents=True, exist_ok=True)
             driver.save_screenshot(str(out))
     finally:

@@ -1,6 +1,8 @@
 """One background worker for the page's slow requests (grounding a prompt, a rollout).
 
-A job runs in the worker thread while the server keeps answering. One job runs at a time:
+A job runs in the worker thread while the server keeps answering; every job runs in the
+same thread (simulators' OpenGL contexts belong to the thread that made them). One job
+runs at a time:
 a request while one runs is refused with :class:`BusyError` (the page says what is running and
 how far it is), so that two rollouts never share the CPU or the model. A job that raises
 ends in state ``error`` with its message; the worker lives on.
@@ -8,7 +10,9 @@ ends in state ``error`` with its message; the worker lives on.
 
 from __future__ import annotations
 
+import gc
 import itertools
+import queue
 import threading
 import time
 from collections.abc import Callable
@@ -54,7 +58,7 @@ class Job:
 
 
 class JobRunner:
-    """Runs one job at a time in a daemon thread.
+    """Runs one job at a time in its one daemon thread.
 
     ``submit(kind, fn)`` starts ``fn(progress)`` (``progress(done, total)`` updates the job's
     counters) and returns the job at once; ``get(id)`` reads it.
@@ -65,6 +69,13 @@ class JobRunner:
         self._ids = itertools.count(1)
         self._jobs: dict[int, Job] = {}
         self._current: Job | None = None
+        self._queue: queue.SimpleQueue = queue.SimpleQueue()
+        threading.Thread(target=self._work, daemon=True, name="founder-gym-jobs").start()
+
+    def _work(self) -> None:
+        while True:
+            job, fn = self._queue.get()
+            self._run(job, fn)
 
     def submit(self, kind: str, fn: Callable[[Progress], dict[str, Any]]) -> Job:
         """Start ``fn`` in the worker thread.
@@ -85,7 +96,7 @@ class JobRunner:
             self._current = job
             for old in sorted(self._jobs)[:-KEEP_JOBS]:
                 del self._jobs[old]
-        threading.Thread(target=self._run, args=(job, fn), daemon=True).start()
+        self._queue.put((job, fn))
         return job
 
     def _run(self, job: Job, fn: Callable[[Progress], dict[str, Any]]) -> None:
@@ -99,6 +110,9 @@ class JobRunner:
             job.error = f"{type(error).__name__}: {error}"
             job.state = "error"
         finally:
+            # Free what the job left (simulators, renderers) here, in the thread that made
+            # their GL contexts, not later in another one.
+            gc.collect()
             job.seconds = time.time() - job.started
             with self._lock:
                 self._current = None
