@@ -113,8 +113,14 @@ def served(tmp_path_factory):
     saved = agent.save(root / "agents" / "universal")
     result = evaluate(agent, get_task(TASK).env_id, n_episodes=2, max_steps=STEPS, env_kwargs=ENV)
     write_evaluation(saved, result, 0)
-    session = ServeSession(agent.run, saved, vlm=vlm, env_kwargs=ENV, max_steps=STEPS,
-                           media=root / "media")  # fmt: skip
+    prompts = root / "prompts"  # a prompt set of one video, as founder-gym prompt-set writes
+    prompts.mkdir()
+    np.save(prompts / "corner.npy", np.full((8, 32, 32, 3), 200, np.uint8))
+    video = {"name": "corner", "file": "corner.npy", "shape": [8, 32, 32, 3],
+             "source_task": TASK, "camera": None, "target_tasks": [TASK]}  # fmt: skip
+    (prompts / "manifest.json").write_text(json.dumps({"kind": "test", "videos": [video]}))
+    session = ServeSession(agent.run, saved, prompt_set=prompts, vlm=vlm, env_kwargs=ENV,
+                           max_steps=STEPS, media=root / "media")  # fmt: skip
     with background_server(session) as url:
         yield url, root, agent
 
@@ -216,6 +222,12 @@ def test_the_page_grounds_a_prompt_runs_the_agent_and_refuses_bad_input(served, 
         browser.find_element("id", "show-goal").click()
         _error_shown(browser, expected)
         browser.find_element("id", "clear-video").click()
+    # a prompt set's video, picked from the list
+    Select(browser.find_element("id", "prompt-set")).select_by_value("video:corner")
+    browser.execute_script("document.getElementById('goal').replaceChildren()")
+    browser.find_element("id", "show-goal").click()
+    _until(lambda: _loaded(browser, "goal-image"), "the prompt set video's goal image")
+    Select(browser.find_element("id", "prompt-set")).select_by_value("")
     # a valid uploaded video still grounds
     path = tmp_path / "good.gif"
     path.write_bytes(_gif(np.random.default_rng(1).integers(0, 255, (8, 32, 32, 3), np.uint8)))

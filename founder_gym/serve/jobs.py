@@ -103,19 +103,18 @@ class JobRunner:
         def progress(done: int, total: int) -> None:
             job.done, job.total = done, total
 
+        state, result, error = "error", None, None
         try:
-            job.result = fn(progress)
-            job.state = "done"
-        except Exception as error:  # shown on the page; the worker keeps serving
-            job.error = f"{type(error).__name__}: {error}"
-            job.state = "error"
-        finally:
-            # Free what the job left (simulators, renderers) here, in the thread that made
-            # their GL contexts, not later in another one.
-            gc.collect()
-            job.seconds = time.time() - job.started
-            with self._lock:
-                self._current = None
+            result, state = fn(progress), "done"
+        except Exception as failure:  # shown on the page; the worker keeps serving
+            error = f"{type(failure).__name__}: {failure}"
+        # Free what the job left (simulators, renderers) here, in the thread that made their
+        # GL contexts, not later in another one; then the job ends and the next may start.
+        gc.collect()
+        with self._lock:
+            job.result, job.error, job.seconds = result, error, time.time() - job.started
+            job.state = state
+            self._current = None
 
     def get(self, job_id: int) -> Job | None:
         """The job of that id, or None when unknown (or forgotten)."""
