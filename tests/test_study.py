@@ -45,6 +45,29 @@ def test_a_cheetah_study_plans_every_method_task_and_seed(tmp_path):
         ("light", "slide", "microwave", "burner", "kettle"))  # fmt: skip
 
 
+def test_prompt_set_videos_prompt_founder_and_genrl_in_a_table_of_their_own(tmp_path):
+    from founder_gym.study.plan import video_prompts
+
+    config = study_preset("small", "cheetah", prompt_sets=("cross-embodiment",), seeds=(0,))
+    videos = {v.name: v for v in video_prompts(config)}
+    # the walker's run (a shipped expert) prompts the cheetah's; flips have no expert to film
+    assert videos["walker-run"].targets == ("cheetah-run",)
+    assert not any(name.endswith("-flip") for name in videos)
+    jobs = plan_study(config, StudyLayout(tmp_path))
+    check_plan(jobs)
+    by_name = {j.name: j for j in jobs}
+    job = by_name["learn genrl video walker-run seed0"]
+    assert job.after == ("prompt-set cross-embodiment", "learn genrl cheetah-stand seed0")
+    assert "--prompt-video" in job.argv and not job.solo
+    assert "evaluate genrl-walker-run-seed0 cheetah-run" in by_name
+    only = study_preset("small", "cheetah", prompt_sets=("cross-embodiment",),
+                        methods=("temporal_distance",))  # fmt: skip
+    by_name = {j.name: j for j in plan_study(only, StudyLayout(tmp_path))}
+    assert by_name["learn genrl video walker-run seed0"].solo  # GenRL's stages trained there
+    with pytest.raises(ValueError, match="unknown prompt sets"):
+        StudyConfig("cheetah", prompt_sets=("cross-time",))
+
+
 def test_bad_study_configs_name_the_problem():
     cases = [
         ({"tasks": ("walker-run",)}, "not tasks of cheetah"),

@@ -28,6 +28,12 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--recipe", help="the recipe to collect (default cpu-small-DOMAIN)")
     p.add_argument("--jobs", type=int, help="agents trained side by side (default 2)")
     p.add_argument("--model", help="the mini VLM's weights file (default: the shipped one)")
+    p.add_argument(
+        "--prompt-sets",
+        nargs="+",
+        choices=("cross-embodiment", "cross-view"),
+        help="also prompt FOUNDER and GenRL with these prompt sets' videos (their own table)",
+    )
     p.add_argument("--root", help="study folder (default runs/study/DOMAIN)")
     p.add_argument("--out", help="results folder (default results/DOMAIN)")
     p.add_argument("--plan", action="store_true", help="print the jobs and what is done; run none")
@@ -62,6 +68,7 @@ def _study(args: argparse.Namespace, console: Console) -> int:
         recipe=args.recipe,
         jobs=args.jobs,
         vlm_weights=args.model,
+        prompt_sets=tuple(args.prompt_sets) if args.prompt_sets else None,
     )
     if args.plan:
         layout = StudyLayout(Path(args.root) if args.root else Path("runs/study") / args.domain)

@@ -52,6 +52,10 @@ class StudyConfig:
         jobs: agents trained side by side once the shared pretraining is done.
         reward_eval: run the reward-consistency table (the paper's Table 3) per task.
         vlm_weights: the mini VLM's weights file (default: the shipped one).
+        prompt_sets: prompt-set kinds (``cross-embodiment``, ``cross-view``) whose videos
+            targeting the study's tasks are each a prompt of ``video_methods`` (the paper's
+            cross-domain video study), in a table of their own.
+        video_methods: the methods prompted with those videos.
     """
 
     domain: str
@@ -72,6 +76,8 @@ class StudyConfig:
     jobs: int = 2
     reward_eval: bool = True
     vlm_weights: str | None = None
+    prompt_sets: tuple[str, ...] = ()
+    video_methods: tuple[str, ...] = ("temporal_distance", "genrl")
 
     def __post_init__(self) -> None:
         from founder_gym.agents.stages import STAGES
@@ -81,7 +87,12 @@ class StudyConfig:
         unknown = [t for t in self.tasks if t not in names]
         if unknown:
             raise ValueError(f"tasks {unknown} are not tasks of {self.domain}; known: {names}")
-        bad = [m for m in self.methods if m not in METHODS]
+        from founder_gym.eval.prompt_sets import KINDS
+
+        bad_sets = [k for k in self.prompt_sets if k not in KINDS]
+        if bad_sets:
+            raise ValueError(f"unknown prompt sets {bad_sets}; known: {KINDS}")
+        bad = [m for m in (*self.methods, *self.video_methods) if m not in METHODS]
         if bad:
             raise ValueError(f"unknown methods {bad}; known: {sorted(METHODS)}")
         bad_stages = [s for s in self.stage_steps if s not in STAGES]

@@ -71,9 +71,42 @@ class StudyLayout:
     def logs(self) -> Path:
         return self.root / "logs"
 
+    @property
+    def prompts(self) -> Path:
+        return self.root / "prompts"
+
     def agent(self, method: str, task: str | None, seed: int) -> Path:
         middle = f"-{task}" if task else ""
         return self.agents / f"{method}{middle}-seed{seed}"
+
+    def video_agent(self, method: str, video: str, seed: int) -> Path:
+        """A policy prompted with a prompt set's video (outside the main comparison)."""
+        return self.root / "video_agents" / f"{method}-{video}-seed{seed}"
+
+
+@dataclass(frozen=True)
+class VideoPrompt:
+    """A prompt set's video that targets some of the study's tasks."""
+
+    kind: str
+    name: str
+    source_task: str
+    targets: tuple[str, ...]
+
+
+def video_prompts(config: StudyConfig) -> list[VideoPrompt]:
+    """The videos of ``config.prompt_sets`` that target the study's tasks and that an expert
+    can render (a shipped, scripted or dataset expert of the source task)."""
+    from founder_gym.eval.prompt_sets import prompt_specs
+    from founder_gym.eval.prompt_videos import has_expert
+
+    found = []
+    for kind in config.prompt_sets:
+        for spec in prompt_specs(kind):
+            targets = tuple(t for t in spec.target_tasks if t in config.task_names)
+            if targets and has_expert(config.dataset_dir, spec.source_task):
+                found.append(VideoPrompt(kind, spec.name, spec.source_task, targets))
+    return found
 
 
 def _eval_job(agent: Path, task: str, episodes: int, after: str) -> Job:
@@ -168,6 +201,7 @@ def plan_study(config: StudyConfig, layout: StudyLayout) -> list[Job]:
                 jobs.append(Job(name, argv, (out / f"{kind}.json",), waits, solo=first is None))
                 jobs.append(_eval_job(out, task, config.episodes, name))
                 first = first or name
+    jobs += _video_jobs(config, layout, learn, chain)
     random = layout.agents / "random"
     jobs.append(
         Job(
@@ -198,6 +232,56 @@ def plan_study(config: StudyConfig, layout: StudyLayout) -> list[Job]:
                     learnt,
                 )
             )
+    return jobs
+
+
+def _video_jobs(
+    config: StudyConfig, layout: StudyLayout, learn: tuple[str, ...], chain: tuple[str, ...]
+) -> list[Job]:
+    """Render each prompt set, then prompt each video method with each of its videos (a
+    method without agents of its own in the study trains its stages in its first video
+    job, alone, after the other methods' first agents)."""
+    jobs: list[Job] = []
+    videos = video_prompts(config)
+    for kind in sorted({v.kind for v in videos}):
+        jobs.append(
+            Job(
+                f"prompt-set {kind}",
+                (
+                    "prompt-set",
+                    kind,
+                    "--datasets",
+                    str(config.dataset_dir.parent),
+                    "--out",
+                    str(layout.prompts),
+                ),
+                (layout.prompts / kind / "manifest.json",),
+                chain,
+            )
+        )
+    first = {m: f"learn {m} {config.task_names[0]} seed{config.seeds[0]}" for m in config.methods}
+    for method in config.video_methods:
+        for video in videos:
+            clip = layout.prompts / video.kind / f"{video.name}.npy"
+            for seed in config.seeds:
+                out = layout.video_agent(method, video.name, seed)
+                name = f"learn {method} video {video.name} seed{seed}"
+                argv = (
+                    *learn,
+                    "--prompt-video",
+                    str(clip),
+                    "--reward",
+                    method,
+                    "--seed",
+                    str(seed),
+                    "--out",
+                    str(out),
+                )
+                solo = method not in first
+                waits = (f"prompt-set {video.kind}", *(chain if solo else (first[method],)))
+                jobs.append(Job(name, argv, (out / "agent.json",), waits, solo=solo))
+                jobs += [_eval_job(out, t, config.episodes, name) for t in video.targets]
+                first.setdefault(method, name)
     return jobs
 
 

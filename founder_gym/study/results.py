@@ -5,6 +5,7 @@
     comparison.md / .json / .png     every method's normalized score per task (mean, std
                                      over seeds), the `founder-gym compare` table
     reward_eval/{task}.md / .json    the reward-consistency table (the paper's Table 3)
+    video_prompts.md / .json         each prompt-set video's policies on the tasks it targets
     evals/{agent}/{task}-v0-seed0.json   each agent's evaluation
     study.json                       the command, commit, config, machine, wall times
 
@@ -22,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from founder_gym.study.config import StudyConfig
-from founder_gym.study.plan import StudyLayout
+from founder_gym.study.plan import StudyLayout, video_prompts
 from founder_gym.study.runner import JOBS_LOG, RunSummary
 
 README_BEGIN = "<!-- study:{domain} -->"
@@ -91,6 +92,10 @@ def write_results(
                 (out / "reward_eval").mkdir(exist_ok=True)
                 shutil.copy2(source, out / "reward_eval" / source.name)
                 copied.append(source.name)
+    videos = video_table(config, layout)
+    if videos["rows"]:
+        (out / "video_prompts.json").write_text(json.dumps(videos, indent=2) + "\n")
+        (out / "video_prompts.md").write_text(video_markdown(videos) + "\n")
     times = _wall_times(layout.root)
     record: dict[str, Any] = {
         "command": command,
@@ -106,6 +111,64 @@ def write_results(
     }
     (out / "study.json").write_text(json.dumps(record, indent=2) + "\n")
     return out
+
+
+def video_table(config: StudyConfig, layout: StudyLayout) -> dict[str, Any]:
+    """Rows (video, target task) x columns (video methods) of the mean +- std over seeds of
+    the normalized score of the policies prompted with the video."""
+    import numpy as np
+
+    from founder_gym.methods import METHODS
+
+    titles = [METHODS[m].title for m in config.video_methods]
+    rows = []
+    for video in video_prompts(config):
+        for task in video.targets:
+            cells: dict[str, Any] = {}
+            for method, title in zip(config.video_methods, titles, strict=True):
+                scores = []
+                for seed in config.seeds:
+                    path = layout.video_agent(method, video.name, seed) / "eval"
+                    path = path / f"{task}-v0-seed0.json"
+                    if path.is_file():
+                        scores.append(json.loads(path.read_text())["mean_normalized"])
+                cells[title] = (
+                    {
+                        "mean": float(np.mean(scores)),
+                        "std": float(np.std(scores)),
+                        "seeds": len(scores),
+                    }
+                    if scores
+                    else None
+                )
+            rows.append(
+                {
+                    "video": video.name,
+                    "kind": video.kind,
+                    "source": video.source_task,
+                    "target": task,
+                    "cells": cells,
+                }
+            )
+    return {"methods": titles, "rows": rows}
+
+
+def video_markdown(table: dict[str, Any]) -> str:
+    """:func:`video_table` as a Markdown table."""
+    methods = table["methods"]
+    lines = [
+        "| prompt set | video (source task) | target task | " + " | ".join(methods) + " |",
+        "|---|---|---|" + "---:|" * len(methods),
+    ]
+    for row in table["rows"]:
+        cells = [
+            "-" if c is None else f"{c['mean']:.2f} +- {c['std']:.2f} ({c['seeds']})"
+            for c in (row["cells"][m] for m in methods)
+        ]
+        lines.append(
+            f"| {row['kind']} | {row['video']} | {row['target']} | " + " | ".join(cells) + " |"
+        )
+    return "\n".join(lines)
 
 
 def readme_block(domain: str, results: Path) -> str:
