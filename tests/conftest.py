@@ -28,3 +28,28 @@ def make_env():
     yield _make
     for env in made:
         env.close()
+
+
+# The files whose module fixtures train a whole pipeline, slowest first (measured with
+# `make test`'s --durations). pytest-xdist's --dist loadfile hands files to its workers in
+# collection order: starting these first keeps one of them from being the last file left
+# running on one core while the other core idles.
+SLOW_FILES = (
+    "test_founder_agent.py",
+    "test_founder_action_kinds.py",
+    "test_reach_defaults.py",
+    "test_mini_vlm.py",
+    "test_hilp.py",
+    "test_study.py",
+    "test_serve.py",
+)
+
+
+def pytest_collection_modifyitems(config, items):
+    """Collect the slow files first (see SLOW_FILES), the others in their usual order."""
+
+    def rank(item):
+        name = item.path.name
+        return SLOW_FILES.index(name) if name in SLOW_FILES else len(SLOW_FILES)
+
+    items.sort(key=rank)  # stable: each file's tests keep their order
