@@ -99,7 +99,9 @@ def test_a_tiny_reach_study_runs_resumes_and_writes_its_results(tmp_path, capsys
     assert main(args) == 0
     capsys.readouterr()
     assert main([*args, "--plan"]) == 0
-    assert all(line.startswith("[done]") for line in capsys.readouterr().out.splitlines())
+    plan = capsys.readouterr().out.splitlines()
+    assert plan[-1] == "[each run] report" and (root / "run" / "report.html").is_file()
+    assert all(line.startswith("[done]") for line in plan[:-1]), plan
     result = json.loads((out / "comparison.json").read_text())
     assert result["tasks"] == ["reach-top-left"]
     assert set(result["methods"]) == {"FOUNDER", "FOUNDER (universal)", "random"}
@@ -117,7 +119,8 @@ def test_a_tiny_reach_study_runs_resumes_and_writes_its_results(tmp_path, capsys
     # a second run keeps every job
     assert main(args) == 0
     ran = [json.loads(line) for line in (root / "jobs.jsonl").read_text().splitlines()]
-    assert [e["status"] for e in ran[len(ran) // 2 :]] == ["kept"] * (len(ran) // 2)
+    second = {e["job"]: e["status"] for e in ran[len(ran) // 2 :]}
+    assert second.pop("report") == "ran" and set(second.values()) == {"kept"}, second
     # the README's block is written, then rewritten in place
     readme = tmp_path / "README.md"
     readme.write_text("# x\n\n## Results\n\nintro\n\n## Layout\n\nlayout\n")

@@ -73,7 +73,13 @@ def _study(args: argparse.Namespace, console: Console) -> int:
     if args.plan:
         layout = StudyLayout(Path(args.root) if args.root else Path("runs/study") / args.domain)
         for job in plan_study(config, layout):
-            mark = "done" if job.is_done() else ("solo" if job.solo else "    ")
+            mark = (
+                "done"
+                if job.is_done()
+                else "each run"
+                if not job.done
+                else ("solo" if job.solo else "to do")
+            )
             console.print(f"[{mark}] {job.name}", markup=False, highlight=False)
         return 0
     command = "founder-gym " + " ".join(shlex.quote(a) for a in args.argv)

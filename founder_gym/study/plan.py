@@ -13,7 +13,7 @@ Order: the dataset; then the first agent of each model-based method, one after a
 world model and connector, WM-CLIP's reverse map) with every core; then every other agent
 side by side, one thread each; each agent's evaluation after it; the first HILP agent
 before the others (its pretraining is shared); the comparison, the reward-consistency
-tables and the report at the end.
+tables and the report (``ROOT/run/report.html``) at the end.
 """
 
 from __future__ import annotations
@@ -232,6 +232,17 @@ def plan_study(config: StudyConfig, layout: StudyLayout) -> list[Job]:
                     learnt,
                 )
             )
+    evaluations = [j for j in jobs if j.name.startswith("evaluate ")]
+    agents = dict.fromkeys(
+        j.argv[1] for j in evaluations if Path(j.argv[1]).parent == layout.agents
+    )
+    jobs.append(
+        Job(
+            "report",  # RUN/report.md and .html: every stage's health, the agents, the goals
+            ("report", str(layout.run), "--agents", *agents, "--html", *vlm),
+            after=tuple(j.name for j in evaluations),
+        )
+    )
     return jobs
 
 
