@@ -25,7 +25,19 @@ from rich.table import Table
 
 from founder_gym.data.recipes import Part
 
-DEMO_STAGE_STEPS = {"wm": 250, "aligner": 500, "mapping": 1000, "distance": 500, "behavior": 300}
+DEMO_STAGE_STEPS = {
+    "wm": 250,
+    "aligner": 500,
+    "mapping": 1000,
+    "distance": 500,
+    "behavior": 300,
+    "universal": 300,
+}
+# Prompts in no task table's wording, answered zero-shot by the universal policy: (prompt,
+# the task whose ground-truth reward scores it).
+DEMO_UNIVERSAL_PROMPTS: tuple[tuple[str, str], ...] = (
+    ("a cheetah rearing up on its hind legs", "cheetah-stand"),
+)
 DEMO_PARTS = (
     Part("random", "cheetah-stand", 3000),
     Part("explore", "cheetah-stand", 3000),
@@ -47,6 +59,10 @@ class DemoConfig:
         preset: FOUNDER's preset (network sizes); ``stage_steps`` sets the budgets.
         stage_steps: gradient steps per FOUNDER stage.
         td3_preset, td3_steps: the TD3 baseline's preset and gradient steps.
+        universal_prompts: (prompt, task) pairs the universal policy (trained on the same
+            pretraining, ``stage_steps["universal"]`` steps) answers zero-shot, scored with
+            the task's ground-truth reward; it is also evaluated on each task's own prompt.
+            Empty: no universal policy.
         episodes: evaluation episodes per agent and task.
         seed: seed of collection, training and evaluation.
         image_size: pixels per image side.
@@ -63,6 +79,7 @@ class DemoConfig:
     stage_steps: dict[str, int] = field(default_factory=lambda: dict(DEMO_STAGE_STEPS))
     td3_preset: str = "small"
     td3_steps: int = 300  # about 1.9 s per step on 2 cores (batch 256, DrQ encoder)
+    universal_prompts: tuple[tuple[str, str], ...] = DEMO_UNIVERSAL_PROMPTS
     episodes: int = 3
     seed: int = 0
     image_size: int = 64
@@ -71,6 +88,14 @@ class DemoConfig:
     vlm_kwargs: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        from founder_gym.tasks import get_task
+
+        for prompt, task in self.universal_prompts:
+            if get_task(task).domain != self.domain or not prompt.strip():
+                raise ValueError(
+                    f"universal prompt {prompt!r} must be text scored on a {self.domain} task, "
+                    f"got task {task!r}"
+                )
         if self.td3_task not in self.tasks:
             raise ValueError(f"td3_task {self.td3_task!r} is not one of the tasks {self.tasks}")
         if self.episodes < 1 or self.td3_steps < 1:
@@ -86,9 +111,9 @@ def _dataset(config: DemoConfig, console: Console) -> Any:
     root = Path(config.out_dir) / "datasets" / f"demo-{config.domain}-v0"
     wanted = sum(p.steps for p in config.parts)
     if root.exists() and OfflineDataset(root).total_steps >= wanted:
-        console.print(f"[1/5] dataset: reusing {root}")
+        console.print(f"[1/6] dataset: reusing {root}")
     else:
-        console.print(f"[1/5] dataset: collecting {wanted} steps into {root}")
+        console.print(f"[1/6] dataset: collecting {wanted} steps into {root}")
         collect(
             config.domain,
             list(config.parts),
@@ -115,17 +140,69 @@ def _founder_agents(config: DemoConfig, data: Any, console: Console) -> dict[str
         seed=config.seed,
         stage_steps=config.stage_steps,
     )
-    console.print(f"[2/5] FOUNDER pretraining in {agent.run} ({config.stage_steps})")
+    console.print(f"[2/6] FOUNDER pretraining in {agent.run} ({config.stage_steps})")
     agent.pretrain(data)
     for task in config.tasks:
         path = out / "agents" / f"founder-{task}"
         if not (path / "agent.json").is_file():
             prompt = get_task(task).prompt
-            console.print(f"[3/5] FOUNDER behaviour for {prompt!r}")
+            console.print(f"[3/6] FOUNDER behaviour for {prompt!r}")
             agent.learn_prompt(prompt)
             agent.save(path)
         agents[task] = path
     return agents
+
+
+def _universal_agent(config: DemoConfig, data: Any, console: Console) -> Path | None:
+    from founder_gym.agents import Founder
+
+    if not config.universal_prompts:
+        return None
+    path = Path(config.out_dir) / "agents" / "founder-universal"
+    if (path / "agent.json").is_file():
+        console.print(f"[4/6] universal policy: reusing {path}")
+        return path
+    agent = Founder(
+        config.domain,
+        vlm=config.vlm,
+        vlm_kwargs=config.vlm_kwargs,
+        preset=config.preset,
+        run_dir=Path(config.out_dir) / "founder",
+        seed=config.seed,
+        stage_steps=config.stage_steps,
+    )
+    console.print("[4/6] the universal policy (goals from the dataset, any prompt at rollout)")
+    agent.pretrain(data).learn_universal()
+    return agent.save(path)
+
+
+def _universal_prompts(config: DemoConfig, path: Path) -> list[list[str]]:
+    """The universal policy told each of ``config.universal_prompts``: table rows."""
+    from founder_gym.agents.kinds import load_agent
+    from founder_gym.eval.evaluate import evaluate
+    from founder_gym.tasks import get_task
+
+    rows = []
+    for prompt, task in config.universal_prompts:
+        env_id = get_task(task).env_id
+        slug = "".join(c if c.isalnum() else "-" for c in prompt.lower()).strip("-")
+        target = path / "prompts" / f"{slug}-{task}-seed{config.seed}.json"
+        if not target.is_file():
+            policy = load_agent(path, env_id, config.env_kwargs)
+            result = evaluate(
+                policy,
+                env_id,
+                prompt=prompt,
+                n_episodes=config.episodes,
+                seed=config.seed,
+                env_kwargs=config.env_kwargs,
+            )
+            target.parent.mkdir(parents=True, exist_ok=True)
+            kept = {k: result[k] for k in ("env_id", "returns", "normalized", "mean_normalized")}
+            target.write_text(json.dumps({"prompt": prompt, **kept}, indent=2))
+        record = json.loads(target.read_text())
+        rows.append([prompt, task, f"{record['mean_normalized']:.3f}"])
+    return rows
 
 
 def _td3_agent(config: DemoConfig, data: Any, console: Console) -> Path:
@@ -135,10 +212,10 @@ def _td3_agent(config: DemoConfig, data: Any, console: Console) -> Path:
 
     path = Path(config.out_dir) / "agents" / f"td3-{config.td3_task}"
     if (path / "td3.json").is_file():
-        console.print(f"[4/5] TD3: reusing {path}")
+        console.print(f"[5/6] TD3: reusing {path}")
         return path
     prompt = get_task(config.td3_task).prompt
-    console.print(f"[4/5] offline TD3 with VLM rewards for {prompt!r}")
+    console.print(f"[5/6] offline TD3 with VLM rewards for {prompt!r}")
     td3 = OfflineTD3(
         config.domain,
         vlm=config.vlm,
@@ -150,7 +227,11 @@ def _td3_agent(config: DemoConfig, data: Any, console: Console) -> Path:
 
 
 def _evaluate_all(
-    config: DemoConfig, founder: dict[str, Path], td3: Path, console: Console
+    config: DemoConfig,
+    founder: dict[str, Path],
+    td3: Path,
+    universal: Path | None,
+    console: Console,
 ) -> list[Path]:
     from founder_gym.agents.kinds import load_agent
     from founder_gym.agents.random_agent import RandomPolicy
@@ -160,12 +241,14 @@ def _evaluate_all(
     out = Path(config.out_dir)
     jobs: list[tuple[Path, str]] = [(founder[t], t) for t in config.tasks]
     jobs.append((td3, config.td3_task))
+    if universal is not None:
+        jobs += [(universal, t) for t in config.tasks]
     randoms = []
     for task in config.tasks:
         path = RandomPolicy.save_seed(out / "agents" / f"random-{task}", config.seed)
         randoms.append(path)
         jobs.append((path, task))
-    console.print(f"[5/5] evaluating {len(jobs)} agents, {config.episodes} episodes each")
+    console.print(f"[6/6] evaluating {len(jobs)} agents, {config.episodes} episodes each")
     for path, task in jobs:
         env_id = get_task(task).env_id
         target = path / "eval" / f"{Path(env_id).name}-seed{config.seed}.json"
@@ -181,7 +264,7 @@ def _evaluate_all(
             video_dir=path / "videos",
         )
         write_evaluation(path, result, config.seed)
-    return [*founder.values(), td3, *randoms]
+    return [*founder.values(), td3, *([universal] if universal else []), *randoms]
 
 
 def _table(result: dict[str, Any]) -> Table:
@@ -209,8 +292,9 @@ def run_demo(config: DemoConfig | None = None, console: Console | None = None) -
     start = time.perf_counter()
     data = _dataset(config, console)
     founder = _founder_agents(config, data, console)
+    universal = _universal_agent(config, data, console)
     td3 = _td3_agent(config, data, console)
-    agents = _evaluate_all(config, founder, td3, console)
+    agents = _evaluate_all(config, founder, td3, universal, console)
     result = comparison(agents, [t.removesuffix("-v0") for t in config.tasks])
     results = Path(config.out_dir) / "results"
     results.mkdir(parents=True, exist_ok=True)
@@ -219,6 +303,13 @@ def run_demo(config: DemoConfig | None = None, console: Console | None = None) -
     plot_comparison(result, results / "comparison.png")
     report = write_report(Path(config.out_dir) / "founder", agents)
     console.print(_table(result))
+    if universal is not None:
+        prompts = Table(title="the universal policy on prompts in no task table's wording")
+        for name in ("prompt", "scored on", "normalized"):
+            prompts.add_column(name, justify="right" if name == "normalized" else "left")
+        for row in _universal_prompts(config, universal):
+            prompts.add_row(*row)
+        console.print(prompts)
     console.print(
         f"demo finished in {time.perf_counter() - start:.0f} s; "
         f"table: {results / 'comparison.md'}; report: {report}"

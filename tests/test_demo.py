@@ -7,7 +7,14 @@ from rich.console import Console
 from founder_gym.data.recipes import Part
 from founder_gym.demo import DemoConfig, run_demo
 
-TINY_STEPS = {"wm": 60, "aligner": 30, "mapping": 40, "distance": 40, "behavior": 20}
+TINY_STEPS = {
+    "wm": 60,
+    "aligner": 30,
+    "mapping": 40,
+    "distance": 40,
+    "behavior": 20,
+    "universal": 10,
+}
 
 
 def test_demo_runs_every_stage_and_reuses_them(tmp_path):
@@ -24,13 +31,17 @@ def test_demo_runs_every_stage_and_reuses_them(tmp_path):
         episodes=2,
         image_size=32,
         env_kwargs={"image_size": 32},
+        universal_prompts=(("park the dot up in the left corner", "reach-top-left"),),
     )
     console = Console(record=True, width=200)
     report = run_demo(config, console)
     printed = console.export_text()
     assert "FOUNDER" in printed and "TD3" in printed and "random" in printed
     result = json.loads((tmp_path / "results" / "comparison.json").read_text())
-    assert set(result["methods"]) == {"FOUNDER", "TD3", "random"}
+    assert set(result["methods"]) == {"FOUNDER", "FOUNDER (universal)", "TD3", "random"}
+    assert result["cells"]["reach-bottom-right"]["FOUNDER (universal)"]["seeds"] == 1
+    assert "the universal policy on prompts" in printed
+    assert "park the dot up in the left corner" in printed
     assert result["cells"]["reach-top-left"]["TD3"]["seeds"] == 1
     assert result["cells"]["reach-bottom-right"]["TD3"] is None  # TD3 learns one task
     page = report.read_text()
@@ -41,5 +52,6 @@ def test_demo_runs_every_stage_and_reuses_them(tmp_path):
     wm_state = (tmp_path / "founder" / "wm" / "checkpoint" / "state.json").read_text()
     again = Console(record=True, width=200)
     run_demo(config, again)  # every stage is reused
-    assert "reusing" in again.export_text()
+    text = again.export_text()
+    assert "reusing" in text and "universal policy: reusing" in text
     assert (tmp_path / "founder" / "wm" / "checkpoint" / "state.json").read_text() == wm_state
