@@ -188,11 +188,12 @@ def _time_workload(workload: Callable[[], None], device: torch.device) -> float:
 def _device_key(device: torch.device) -> str:
     import torch
 
-    name = torch.cuda.get_device_name(device) if device.type == "cuda" else _cpu_model()
+    name = torch.cuda.get_device_name(device) if device.type == "cuda" else cpu_model()
     return f"{device.type}|{name}|torch {torch.__version__}|threads {torch.get_num_threads()}"
 
 
-def _cpu_model() -> str:
+def cpu_model() -> str:
+    """The CPU's model name (``/proc/cpuinfo``), else what ``platform`` knows."""
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
             if line.startswith("model name"):

@@ -15,13 +15,13 @@
 from __future__ import annotations
 
 import json
-import platform
 import shutil
 import subprocess
 import time
 from pathlib import Path
 from typing import Any
 
+from founder_gym.common.precision import cpu_model
 from founder_gym.study.config import StudyConfig
 from founder_gym.study.plan import StudyLayout, video_prompts
 from founder_gym.study.runner import JOBS_LOG, RunSummary
@@ -39,16 +39,6 @@ def _commit() -> str | None:
     except (OSError, subprocess.SubprocessError):
         return None
     return out.stdout.strip() or None
-
-
-def _cpu() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
 
 
 def _wall_times(root: Path) -> dict[str, float]:
@@ -101,7 +91,7 @@ def write_results(
         "command": command,
         "commit": _commit(),
         "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-        "cpu": _cpu(),
+        "cpu": cpu_model(),
         "config": config.to_json(),
         "dataset": str(config.dataset_dir),
         "agents": [a.name for a in agents],
