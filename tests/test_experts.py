@@ -341,3 +341,25 @@ def test_the_tilt_curriculum_drops_the_quadruped_near_upright_first(tmp_path):
     # the early training episodes start near upright: they earn most of the reward (1 per
     # step upright), where the task's own drops mostly land on the back (0)
     assert report.steps == 600 and np.mean(recent[:3]) > 0.7 * 50
+
+
+def test_a_run_starts_from_its_own_shipped_expert_else_its_curriculum(tmp_path, monkeypatch):
+    from founder_gym.cli.expert import _init_source
+    from founder_gym.experts import store
+
+    monkeypatch.setattr(store, "shipped_dir", lambda: tmp_path)
+    none = tmp_path / "no-run" / "config.json"
+    assert _init_source("quadruped-walk", None, "small", none) is None  # nothing shipped
+    (tmp_path / "quadruped-stand-final.safetensors").write_bytes(b"")
+    curriculum = str(tmp_path / "quadruped-stand-final.safetensors")
+    assert _init_source("quadruped-walk", None, "small", none) == curriculum
+    (tmp_path / "quadruped-walk-final.safetensors").write_bytes(b"")  # a partial export
+    own = str(tmp_path / "quadruped-walk-final.safetensors")
+    assert _init_source("quadruped-walk", None, "small", none) == own
+    assert _init_source("quadruped-walk", "none", "small", none) is None
+    assert _init_source("quadruped-walk", None, "tiny", none) is None
+    assert _init_source("quadruped-walk", "x.safetensors", "small", none) == "x.safetensors"
+    saved = tmp_path / "run" / "config.json"
+    saved.parent.mkdir()
+    saved.write_text(json.dumps({"task": "quadruped-walk", "init_from": "first.safetensors"}))
+    assert _init_source("quadruped-walk", None, "small", saved) == "first.safetensors"

@@ -33,8 +33,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     q.add_argument(
         "--init-from",
         help="start the actor from an expert: a .safetensors file or a task whose shipped "
-        "final expert is used (default: the task's curriculum, experts.config.TASK_INIT; "
-        "'none' for a run from scratch); a resumed run keeps its own",
+        "final expert is used (default: the task's own shipped expert, else its curriculum, "
+        "experts.config.TASK_INIT; 'none' for a run from scratch); a resumed run keeps its own",
     )
     q.set_defaults(func=_train)
 
@@ -93,15 +93,19 @@ def _train(args: argparse.Namespace, console: Console) -> int:
 
 def _init_source(task: str, given: str | None, preset_name: str, saved: Path) -> str | None:
     """The expert file a run starts its actor from: the resumed run's own, else ``given``
-    (a file, a task name for its shipped final expert, or ``none``), else the task's
-    curriculum at the ``small`` preset."""
+    (a file, a task name for its shipped final expert, or ``none``), else at the ``small``
+    preset the task's own shipped expert (a partial one continues), else its curriculum."""
     from founder_gym.experts.config import TASK_INIT
     from founder_gym.experts.store import shipped_path
 
     if saved.exists() and given is None:
         return json.loads(saved.read_text()).get("init_from")
     if given is None and preset_name == "small":
-        given = TASK_INIT.get(task)
+        own, source = shipped_path(task, "final"), TASK_INIT.get(task)
+        if own.is_file():
+            given = task
+        elif source is not None and shipped_path(source, "final").is_file():
+            given = source
     if given is None or given == "none":
         return None
     if given.endswith(".safetensors"):

@@ -180,6 +180,22 @@ TASK_STEPS: dict[str, int] = {
 }
 
 
+# Issue 15's target normalised score of each trained expert (`expert eval`, 10 episodes): a
+# shipped expert below it is a partial one, continued by the next run of its task.
+TASK_TARGET: dict[str, float] = {
+    "cheetah-stand": 0.8,
+    "cheetah-run": 0.6,
+    "walker-stand": 0.8,
+    "walker-walk": 0.8,
+    "walker-run": 0.6,
+    "quadruped-stand": 0.8,
+    "quadruped-walk": 0.8,
+    "quadruped-run": 0.6,
+    "stickman-stand": 0.6,
+    "stickman-walk": 0.4,
+    "stickman-run": 0.4,
+}
+
 # Normalised score at which a shipped expert's run stopped early (see ExpertConfig.stop_at):
 # 0.1 above the issue's targets (0.8 stand/walk, 0.6 run; stickman 0.6/0.4/0.4), so that a
 # run ends as soon as it reliably clears its target.
@@ -218,10 +234,15 @@ TASK_TRAIN_EPISODE: dict[str, int] = {
 
 
 # Curriculum: the shipped expert whose actor starts a task's run (ExpertConfig's
-# init_critic_updates). Stickman's walk already moves its legs forward upright; from scratch,
-# stickman-run reached only 0.25 normalized in 225k steps (results/issue15).
+# init_critic_updates) when the task has no shipped expert of its own yet (a task's own
+# shipped, partial expert starts its next run: runs/ does not outlive a session). Stickman's
+# walk already moves its legs forward upright; from scratch, stickman-run reached only 0.25
+# normalized in 225k steps (results/issue15).
 TASK_INIT: dict[str, str] = {
     "stickman-run": "stickman-walk",
+    # the stand run's actor keeps the torso up from the tilts of its curriculum
+    "quadruped-walk": "quadruped-stand",
+    "quadruped-run": "quadruped-stand",
 }
 
 
