@@ -62,8 +62,10 @@ class StudyConfig:
     tasks: tuple[str, ...] = ()
     methods: tuple[str, ...] = PAPER_METHODS
     universal: bool = True
-    td3_steps: int = 20_000
-    hilp_steps: int = 20_000
+    # TD3 and HILP cost about 1.9 s per gradient step on 2 CPU cores (batch 256 through the
+    # DrQ-v2 encoder; the demo's TD3 measurement): 300 steps is about 10 min an agent.
+    td3_steps: int = 300
+    hilp_steps: int = 300
     seeds: tuple[int, ...] = (0, 1)
     episodes: int = 10
     preset: str = "small"
