@@ -64,6 +64,10 @@ def test_prompt_set_videos_prompt_founder_and_genrl_in_a_table_of_their_own(tmp_
                         methods=("temporal_distance",))  # fmt: skip
     by_name = {j.name: j for j in plan_study(only, StudyLayout(tmp_path))}
     assert by_name["learn genrl video walker-run seed0"].solo  # GenRL's stages trained there
+    alone = study_preset("small", "cheetah", methods=(), dataset="D")
+    by_name = {j.name: j for j in plan_study(alone, StudyLayout(tmp_path))}
+    assert by_name["learn universal seed0"].solo
+    assert by_name["learn universal seed1"].after == ("learn universal seed0",)
     with pytest.raises(ValueError, match="unknown prompt sets"):
         StudyConfig("cheetah", prompt_sets=("cross-time",))
 

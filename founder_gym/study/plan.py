@@ -171,7 +171,11 @@ def plan_study(config: StudyConfig, layout: StudyLayout) -> list[Job]:
             out = layout.agent(UNIVERSAL, None, seed)
             name = f"learn universal seed{seed}"
             argv = (*learn, "--universal", "--seed", str(seed), "--out", str(out))
-            jobs.append(Job(name, argv, (out / "agent.json",), chain))
+            # with no method before it, the first universal policy trains the shared stages
+            alone = not config.methods and seed == config.seeds[0]
+            jobs.append(Job(name, argv, (out / "agent.json",), chain, solo=alone))
+            if alone:
+                chain = (name,)
             jobs += [_eval_job(out, t, config.episodes, name) for t in config.task_names]
     for kind, steps in (("td3", config.td3_steps), ("hilp", config.hilp_steps)):
         if not steps:
