@@ -172,6 +172,8 @@ def test_training_episodes_are_cut_and_the_cut_may_change_on_resume(tmp_path):
     train_expert("reach-center", run, replace(config, train_episode_steps=50), progress=False)
     state = json.loads((run / "checkpoint" / "state.json").read_text())
     assert state["step"] == 1_000 and state["episodes"] == 500 // 20 + 500 // 50
+    # the summary is the larger budget's, not the first run's
+    assert json.loads((run / "summary.json").read_text())["env_steps"] == 1_000
     with pytest.raises(ValueError, match="train_episode_steps must be a positive int"):
         ExpertConfig(train_episode_steps=0)
 

@@ -201,6 +201,8 @@ def train_expert(
             buffer.load_chunks(run, config.checkpoint_every, step)
         rng.bit_generator.state = saved["numpy_rng"]
         torch.set_rng_state(torch.tensor(saved["torch_rng"], dtype=torch.uint8))
+    if step < config.steps and not stopped:  # a larger budget: the old summary is stale
+        (run / SUMMARY_FILE).unlink(missing_ok=True)
     report = TrainReport(task, step, 0.0)
     snapshot_steps = {round(f * config.steps): f for f in config.snapshots}
     writer = SummaryWriter(str(run / "tb"))
