@@ -82,34 +82,29 @@ def create_app(session: ServeSession, runner: JobRunner | None = None) -> Any:
         return JSONResponse(session.info())
 
     async def goal(request: Request) -> Response:
-        try:
-            prompt = await read_prompt(request)
-            tag = f"g{next(tags)}"
-            job = runner.submit("goal", lambda progress: session.goal(prompt, tag, progress))
-        except BadInputError as error:
-            return refused(error, error.status)
-        except BusyError as error:
-            return refused(error, 409)
+        prompt = await read_prompt(request)
+        tag = f"g{next(tags)}"
+        job = runner.submit("goal", lambda progress: session.goal(prompt, tag, progress))
         return JSONResponse(job.to_json(), status_code=202)
 
     async def rollout(request: Request) -> Response:
-        try:
-            task = request.query_params.get("task", "")
-            seed_text = request.query_params.get("seed", "0")
-            if not seed_text.isdigit():
-                raise BadInputError(f"seed must be a non-negative integer, got {seed_text!r}")
-            session.check_task(task)
-            prompt = await read_prompt(request)
-            tag, seed = f"r{next(tags)}", int(seed_text)
-            job = runner.submit(
-                "rollout",
-                lambda progress: session.rollout(prompt, task, tag, seed, progress),
-            )
-        except BadInputError as error:
-            return refused(error, error.status)
-        except BusyError as error:
-            return refused(error, 409)
+        task = request.query_params.get("task", "")
+        seed_text = request.query_params.get("seed", "0")
+        if not seed_text.isdigit():
+            raise BadInputError(f"seed must be a non-negative integer, got {seed_text!r}")
+        session.check_task(task)
+        prompt = await read_prompt(request)
+        tag, seed = f"r{next(tags)}", int(seed_text)
+        job = runner.submit(
+            "rollout", lambda progress: session.rollout(prompt, task, tag, seed, progress)
+        )
         return JSONResponse(job.to_json(), status_code=202)
+
+    async def bad_input(request: Request, error: Exception) -> Response:
+        return refused(error, getattr(error, "status", 400))
+
+    async def busy(request: Request, error: Exception) -> Response:
+        return refused(error, 409)
 
     async def job(request: Request) -> Response:
         found = runner.get(int(request.path_params["job_id"]))
@@ -136,7 +131,8 @@ def create_app(session: ServeSession, runner: JobRunner | None = None) -> Any:
             Route("/api/jobs/{job_id:int}", job),
             Route("/api/comparison", comparison),
             Route("/media/{name}", media),
-        ]
+        ],
+        exception_handlers={BadInputError: bad_input, BusyError: busy},
     )
 
 
