@@ -7,13 +7,14 @@
 # copy it to founder_gym/vlm/weights/mini.safetensors once its scores are checked.
 #
 #   bash experiments/rebuild_datasets.sh
-#   DOMAINS="cheetah walker" bash experiments/rebuild_datasets.sh     # some datasets only
+#   DOMAINS="cheetah walker" WORKERS=1 bash experiments/rebuild_datasets.sh  # some datasets only
 set -euo pipefail
 cd "$(dirname "$0")/.."
 FG=${FG:-.venv/bin/founder-gym}
 PY=${PY:-.venv/bin/python}
 DATA=${DATA:-runs/datasets}
-DOMAINS=${DOMAINS:-"reach crafter kitchen cheetah walker stickman quadruped"}
+ALL_DOMAINS="reach crafter kitchen cheetah walker stickman quadruped"
+DOMAINS=${DOMAINS:-$ALL_DOMAINS}
 RESULTS=${RESULTS:-results/issue15}
 BASE=${BASE:-runs/vlm/mini-base.safetensors}
 OUT_VLM=${OUT_VLM:-runs/vlm/mini.safetensors}
@@ -21,18 +22,30 @@ export MUJOCO_GL=${MUJOCO_GL:-egl}
 # One thread per process: with two workers on two cores, more threads only contend.
 export OMP_NUM_THREADS=1
 
+# Only the asked domains' RL experts must be shipped: a domain whose experts are done is
+# collected while another's still train.
 missing=$($PY -c '
+import sys
 from founder_gym.experts.config import TASK_STOP
 from founder_gym.experts.store import shipped_dir
-print(" ".join(t for t in TASK_STOP if not (shipped_dir() / f"{t}-final.safetensors").is_file()))')
+domains = sys.argv[1].split()
+print(" ".join(t for t in TASK_STOP if t.split("-")[0] in domains
+               and not (shipped_dir() / f"{t}-final.safetensors").is_file()))' "$DOMAINS")
 if [ -n "$missing" ]; then
   echo "experts not shipped yet: $missing (train and export them first)" >&2
   exit 1
 fi
 for domain in $DOMAINS; do
-  $FG collect "$domain" --recipe "cpu-small-$domain" --out "$DATA/cpu-small-$domain-v0" --workers 2
+  $FG collect "$domain" --recipe "cpu-small-$domain" --out "$DATA/cpu-small-$domain-v0" \
+    --workers "${WORKERS:-2}"
 done
-$PY experiments/dataset_summary.py "$DATA"/cpu-small-*-v0 --out "$RESULTS/datasets"
+collected=()
+for domain in $DOMAINS; do collected+=("$DATA/cpu-small-$domain-v0"); done
+$PY experiments/dataset_summary.py "${collected[@]}" --out "$RESULTS/datasets${SUMMARY_TAG:-}"
+if [ "$DOMAINS" != "$ALL_DOMAINS" ]; then
+  echo "collected: $DOMAINS; the VLM retrain needs all seven domains: rerun without DOMAINS"
+  exit 0
+fi
 all=()
 for domain in cheetah walker stickman quadruped kitchen crafter reach; do
   all+=("$DATA/cpu-small-$domain-v0")

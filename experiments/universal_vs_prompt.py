@@ -18,8 +18,10 @@ For each seed, on one shared pretraining (``--run``):
    fine-tuning needs (0: the universal policy's zero-shot score is already there), and
    ``--steps`` minus it is what starting from the universal policy saves.
 
-Writes ``OUT.json`` (every evaluation) and ``OUT.md`` (the tables), and prints the tables.
-Every stage resumes: rerun the same command after an interruption.
+Writes ``OUT.json`` (every evaluation; saved after each seed) and ``OUT.md`` (the tables),
+and prints the tables. Every stage resumes: rerun the same command after an interruption
+(a seed already in ``OUT.json`` is kept). ``--stage-steps wm=1000 mapping=1500`` replaces
+the preset's pretraining budgets.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from founder_gym.agents.founder import Founder
+from founder_gym.cli.agents import parse_stage_steps
 from founder_gym.eval.evaluate import evaluate
 from founder_gym.tasks import get_task, resolve_domain
 
@@ -59,12 +62,24 @@ def _first_reaching(curve: list[dict[str, Any]], target: float) -> int | None:
     return next((p["steps"] for p in curve if p["normalized"] >= target), None)
 
 
-def run(args: argparse.Namespace) -> dict[str, Any]:
+def run(args: argparse.Namespace, out_json: Path) -> dict[str, Any]:
+    """Every seed's record; each seed is saved to ``out_json`` when it ends, and a seed
+    already there (from an interrupted run of the same arguments) is not run again."""
     domain = resolve_domain(args.tasks[0])
+    stage_steps = parse_stage_steps(args.stage_steps)
     out: dict[str, Any] = {"args": vars(args), "seeds": {}}
+    if out_json.exists():
+        saved = json.loads(out_json.read_text())
+        if saved["args"] != out["args"]:
+            raise SystemExit(f"{out_json} holds a run with other arguments: {saved['args']}")
+        out["seeds"] = saved["seeds"]
     for seed in args.seeds:
+        if str(seed) in out["seeds"]:
+            continue
         began = time.time()
-        agent = Founder(domain, preset=args.preset, run_dir=args.run, seed=seed)
+        agent = Founder(
+            domain, preset=args.preset, run_dir=args.run, seed=seed, stage_steps=stage_steps
+        )
         agent.pretrain(args.dataset)
         record: dict[str, Any] = {"scratch": {}, "finetuned": {}, "universal": {}}
         for task in args.tasks:
@@ -77,6 +92,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             record["finetuned"][task] = [zero, *_curve(agent, task, args, from_universal=True)]
         record["wall_seconds"] = time.time() - began
         out["seeds"][str(seed)] = record
+        out_json.write_text(json.dumps(out, indent=2))
     return out
 
 
@@ -124,6 +140,13 @@ def main() -> None:
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1])
     parser.add_argument("--preset", default="small")
     parser.add_argument("--run", help="the shared pretraining (default runs/founder/DOMAIN-PRESET)")
+    parser.add_argument(
+        "--stage-steps",
+        nargs="*",
+        default=[],
+        metavar="STAGE=STEPS",
+        help="pretraining budgets replacing the preset's (wm=1000 mapping=1500 ...)",
+    )
     parser.add_argument("--steps", type=int, default=2000, help="per-prompt behaviour steps")
     parser.add_argument("--eval-every", type=int, default=500)
     parser.add_argument("--episodes", type=int, default=10)
@@ -133,10 +156,9 @@ def main() -> None:
     args = parser.parse_args()
     if args.steps % args.eval_every:
         raise SystemExit(f"--steps {args.steps} must be a multiple of --eval-every")
-    result = run(args)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.with_suffix(".json").write_text(json.dumps(result, indent=2))
+    result = run(args, out.with_suffix(".json"))
     text = tables(result)
     out.with_suffix(".md").write_text(text)
     print(text)

@@ -155,10 +155,11 @@ class PromptGoals:
 
 class IgnoredPrompts:
     """A per-prompt agent acts toward its own prompt: it warns, once per other prompt, that
-    it ignores the one in the observation."""
+    it ignores the one in the observation. ``agent`` names the agent in the warning."""
 
-    def __init__(self) -> None:
+    def __init__(self, agent: str = "FOUNDER") -> None:
         self.seen: set[int] = set()
+        self.agent = agent
 
     def check(self, observation: Any, n: int, own: int, own_text: str | None) -> None:
         """Warn for each prompt of ``observation`` (``n`` envs) that is not ``own`` (a
@@ -172,8 +173,8 @@ class IgnoredPrompts:
             self.seen.add(digest)
             shown = prompt if isinstance(prompt, str) else "<video>"
             warnings.warn(
-                f"this FOUNDER agent was trained for the prompt {own_text!r} and acts toward "
-                f"it; it ignores the observation's prompt {shown!r} (a universal agent, "
-                "learned with learn(dataset) and no prompt, acts on any prompt)",
+                f"this {self.agent} agent was trained for the prompt {own_text!r} and acts "
+                f"toward it; it ignores the observation's prompt {shown!r} (a universal "
+                "FOUNDER agent, learned with learn(dataset) and no prompt, acts on any prompt)",
                 stacklevel=4,
             )

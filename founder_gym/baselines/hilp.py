@@ -15,25 +15,22 @@ An agent folder holds ``hilp.json`` (prompt, latent, config, pretraining it came
 
 from __future__ import annotations
 
-import json
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
-from safetensors.torch import save_file
 
-from founder_gym.agents.prompt_goals import IgnoredPrompts, prompt_digest
 from founder_gym.baselines.frame_stack import push_frames
 from founder_gym.baselines.hilp_nets import PRESETS, HILPConfig, HILPNetworks, to_sphere
 from founder_gym.baselines.hilp_pretrain import default_pretrain_dir, pretrain, reward_features
 from founder_gym.baselines.hilp_sampler import TransitionSampler
+from founder_gym.baselines.prompted import PromptedBaseline
 from founder_gym.baselines.td3 import vlm_rewards
-from founder_gym.common.checkpoint_io import atomic_write_bytes, config_from_dict, load_weights
+from founder_gym.common.checkpoint_io import config_from_dict, load_weights
 from founder_gym.common.presets import choose
 from founder_gym.data.dataset import OfflineDataset
-from founder_gym.data.storage import DatasetError
 
 CONFIG_FILE = "hilp.json"
 WEIGHTS_FILE = "hilp.safetensors"
@@ -41,7 +38,7 @@ WEIGHTS_FILE = "hilp.safetensors"
 ENCODE_CHUNK = 256
 
 
-class HILP:
+class HILP(PromptedBaseline):
     """HILP pretrained on a dataset, steered to one prompt, with the ``predict`` signature.
 
     Args:
@@ -54,6 +51,10 @@ class HILP:
         progress: tqdm bars.
     """
 
+    name = "HILP"
+    config_file = CONFIG_FILE
+    weights_file = WEIGHTS_FILE
+
     def __init__(
         self,
         env_id_or_domain: str,
@@ -64,37 +65,12 @@ class HILP:
         vlm_kwargs: dict[str, Any] | None = None,
         progress: bool = True,
     ) -> None:
-        from founder_gym.tasks import resolve_domain
-
         chosen = choose(PRESETS, preset, "HILP")
-        self.domain = resolve_domain(env_id_or_domain)
+        super().__init__(env_id_or_domain, vlm, vlm_kwargs, progress)
         self.config = config or chosen
         self.pretrain_dir = Path(pretrain_dir) if pretrain_dir is not None else None
-        self._vlm_spec, self._vlm_kwargs = vlm, dict(vlm_kwargs or {})
-        self._vlm = None if isinstance(vlm, str) else vlm
-        self.progress = progress
         self.nets: HILPNetworks | None = None
         self.z: torch.Tensor | None = None
-        self.meta: dict[str, Any] = {}
-        self._ignored = IgnoredPrompts()
-
-    @property
-    def vlm(self) -> Any:
-        if self._vlm is None:
-            from founder_gym.vlm import load_vlm
-
-            self._vlm = load_vlm(self._vlm_spec, **self._vlm_kwargs)
-        return self._vlm
-
-    def _embed_prompt(self, prompt: str | np.ndarray) -> torch.Tensor:
-        if isinstance(prompt, str):
-            return self.vlm.embed_text([prompt])
-        if isinstance(prompt, np.ndarray) and prompt.dtype == np.uint8 and prompt.ndim == 4:
-            return self.vlm.embed_video(prompt[None])
-        raise TypeError(
-            "a prompt must be a str or a uint8 (F, H, W, 3) array, got "
-            f"{type(prompt).__name__}{getattr(prompt, 'shape', '')}"
-        )
 
     def learn(
         self,
@@ -115,11 +91,7 @@ class HILP:
         """
         from founder_gym.vlm.embed import embed_dataset
 
-        data = dataset if isinstance(dataset, OfflineDataset) else OfflineDataset(dataset)
-        if data.domain != self.domain:
-            raise DatasetError(
-                f"{data.root}: dataset of domain {data.domain!r}, the agent's is {self.domain!r}"
-            )
+        data = self._open_dataset(dataset)
         embedding = self._embed_prompt(prompt)
         run = self.pretrain_dir or default_pretrain_dir(data.root)
         self.nets, trained = pretrain(data, self.config, run, total_steps, self.progress)
@@ -134,8 +106,7 @@ class HILP:
                 writer.add_histogram("inference/z", self.z, trained)
         self.meta = {
             "domain": self.domain,
-            "prompt": prompt if isinstance(prompt, str) else "<video>",
-            "prompt_id": prompt_digest(prompt),
+            **self._prompt_record(prompt),
             "vlm": self.vlm.identity,
             "image_size": data.image_size,
             "action_dim": data.action_dim,
@@ -187,9 +158,7 @@ class HILP:
         if self.nets is None or self.z is None:
             raise RuntimeError("no policy yet: call learn(...) or HILP.load(...)")
         state, single = push_frames(observation, state, episode_start, self.config.frames)
-        if self.meta.get("prompt_id") is not None:
-            n = 1 if single else len(state)
-            self._ignored.check(observation, n, self.meta["prompt_id"], self.meta["prompt"])
+        self._check_observation_prompt(observation, 1 if single else len(state))
         with torch.no_grad():
             h = self.nets.hilbert.encode(torch.from_numpy(np.ascontiguousarray(state)))
             x = self.nets.policy_input(h)
@@ -200,12 +169,7 @@ class HILP:
         """``path/hilp.safetensors`` and ``path/hilp.json``."""
         if self.nets is None or self.z is None:
             raise RuntimeError("nothing to save: no HILP learned yet")
-        path = Path(path)
-        path.mkdir(parents=True, exist_ok=True)
-        tensors = {k: v.detach().contiguous().cpu() for k, v in self.nets.state_dict().items()}
-        save_file(tensors, str(path / WEIGHTS_FILE))
-        atomic_write_bytes(path / CONFIG_FILE, json.dumps(self.meta, indent=2).encode())
-        return path
+        return self._save_module(path, self.nets)
 
     @classmethod
     def load(cls, path: str | Path, env: str | None = None, progress: bool = True) -> HILP:
@@ -216,22 +180,8 @@ class HILP:
             ValueError: ``env`` of another domain.
             CheckpointError: weights written for other sizes.
         """
-        from founder_gym.common.checkpoint_io import require_keys
-        from founder_gym.tasks import resolve_domain
-
         path = Path(path)
-        if not (path / CONFIG_FILE).is_file() or not (path / WEIGHTS_FILE).is_file():
-            raise FileNotFoundError(
-                f"{path} is not a saved HILP agent ({CONFIG_FILE} or {WEIGHTS_FILE} missing)"
-            )
-        meta = json.loads((path / CONFIG_FILE).read_text())
-        require_keys(
-            meta, ("domain", "config", "image_size", "action_dim", "z"), path / CONFIG_FILE
-        )
-        if env is not None and resolve_domain(env) != meta["domain"]:
-            raise ValueError(
-                f"{path}: HILP agent of domain {meta['domain']!r}, not {resolve_domain(env)!r}"
-            )
+        meta = cls._read_record(path, env, ("domain", "config", "image_size", "action_dim", "z"))
         config = config_from_dict(HILPConfig, meta["config"], path / CONFIG_FILE)
         agent = cls(meta["domain"], config=config, progress=progress)
         agent.nets = HILPNetworks(config, int(meta["image_size"]), int(meta["action_dim"]))

@@ -19,7 +19,6 @@ An agent folder holds ``iql.json`` and ``iql.safetensors`` (weights only, nothin
 
 from __future__ import annotations
 
-import json
 import tempfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -29,18 +28,16 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 from minari.serialization import deserialize_space, serialize_space
-from safetensors.torch import save_file
 
-from founder_gym.agents.prompt_goals import IgnoredPrompts, prompt_digest
-from founder_gym.agents.vlm_record import load_checked_vlm, vlm_record
+from founder_gym.agents.vlm_record import vlm_record
 from founder_gym.baselines import prompt_reward
 from founder_gym.baselines.iql_data import Transitions, build_transitions
 from founder_gym.baselines.iql_networks import ActionCodec, IQLNetworks
+from founder_gym.baselines.prompted import PromptedBaseline, check_prompt_type
 from founder_gym.common.checkpoint_io import (
     config_from_dict,
     load_weights,
     read_weights,
-    require_keys,
 )
 from founder_gym.common.errors import CheckpointError
 from founder_gym.common.presets import choose
@@ -159,7 +156,7 @@ def preset(name: str, **overrides: Any) -> IQLConfig:
     return choose(PRESETS, name, "IQL", **overrides)
 
 
-class OfflineIQL:
+class OfflineIQL(PromptedBaseline):
     """IQL trained offline on a dataset's clip embeddings for one prompt (``predict`` as SB3's).
 
     Args:
@@ -172,6 +169,10 @@ class OfflineIQL:
         progress: progress bars.
     """
 
+    name = "offline IQL"
+    config_file = CONFIG_FILE
+    weights_file = WEIGHTS_FILE
+
     def __init__(
         self,
         env_id_or_domain: str,
@@ -182,49 +183,30 @@ class OfflineIQL:
         device: str = "cpu",
         progress: bool = True,
     ) -> None:
-        from founder_gym.tasks import resolve_domain
-
         chosen = choose(PRESETS, preset, "IQL")
-        self.domain = resolve_domain(env_id_or_domain)
+        super().__init__(env_id_or_domain, vlm, vlm_kwargs, progress)
         self.config = config or chosen
-        self._vlm_spec, self._vlm_kwargs = vlm, dict(vlm_kwargs or {})
-        self._vlm = None if isinstance(vlm, str) else vlm
-        self._identity: str | None = None
         self.device = torch.device(device)
-        self.progress = progress
         self.nets: IQLNetworks | None = None
-        self.meta: dict[str, Any] = {}
-        self._ignored = IgnoredPrompts()
         self._generator = torch.Generator(device=self.device).manual_seed(self.config.seed)
-
-    @property
-    def vlm(self) -> Any:
-        if self._vlm is None:
-            self._vlm = load_checked_vlm(self._vlm_spec, self._vlm_kwargs, self._identity)
-        return self._vlm
 
     def _prompt_embeddings(
         self, prompt: str | np.ndarray, negatives: list[str] | None, clips: list[torch.Tensor]
     ) -> tuple[torch.Tensor, torch.Tensor, list[str] | int]:
         """The prompt's ``(1, D)`` embedding, the negatives' ``(M, D)`` and what they were."""
+        e = self._embed_prompt(prompt)
         if isinstance(prompt, str):
-            e = self.vlm.embed_text([prompt])
             chosen = (
                 list(negatives)
                 if negatives is not None
                 else prompt_reward.default_negatives(self.domain, prompt)
             )
-        elif isinstance(prompt, np.ndarray):
-            e = self.vlm.embed_video(prompt[None])
-            if negatives is None:
-                count = self.config.video_negatives
-                sampled = prompt_reward.sample_clips(clips, count, self.config.seed)
-                return e, sampled, len(sampled)
-            chosen = list(negatives)
+        elif negatives is None:
+            count = self.config.video_negatives
+            sampled = prompt_reward.sample_clips(clips, count, self.config.seed)
+            return e, sampled, len(sampled)
         else:
-            raise TypeError(
-                f"a prompt must be a str or a uint8 (F, H, W, 3) array, got {type(prompt).__name__}"
-            )
+            chosen = list(negatives)
         if not chosen:
             raise ValueError(
                 f"no negative prompts for {prompt if isinstance(prompt, str) else '<video>'!r}: "
@@ -260,12 +242,8 @@ class OfflineIQL:
         """
         from founder_gym.vlm.embed import embed_dataset, load_embeddings
 
-        data = dataset if isinstance(dataset, OfflineDataset) else OfflineDataset(dataset)
-        data.check_compatible(self.domain)
-        if not isinstance(prompt, (str, np.ndarray)):
-            raise TypeError(
-                f"a prompt must be a str or a uint8 (F, H, W, 3) array, got {type(prompt).__name__}"
-            )
+        data = self._open_dataset(dataset)
+        check_prompt_type(prompt)
         codec = ActionCodec.of(data.action_space)
         embed_dataset(data.root, self.vlm, progress=self.progress)
         clips = load_embeddings(data.root, self.vlm.identity)
@@ -280,8 +258,7 @@ class OfflineIQL:
         self._train(transitions, codec, steps, log_dir, resume)
         self.meta = {
             "domain": self.domain,
-            "prompt": prompt if isinstance(prompt, str) else "<video>",
-            "prompt_id": prompt_digest(prompt),
+            **self._prompt_record(prompt),
             "negatives": chosen,
             "vlm": vlm_record(self.vlm, self._vlm_spec, self._vlm_kwargs, self.vlm.identity),
             "frames": int(self.vlm.frames_per_clip),
@@ -395,10 +372,7 @@ class OfflineIQL:
                 f"IQL agent trained on {size}x{size} RGB images, got observations of shape "
                 f"{image.shape}"
             )
-        if self.meta.get("prompt_id") is not None:
-            self._ignored.check(
-                observation, len(frames), self.meta["prompt_id"], self.meta["prompt"]
-            )
+        self._check_observation_prompt(observation, len(frames))
         k = int(self.meta["frames"])
         start = (
             np.ones(len(frames), bool)
@@ -419,12 +393,7 @@ class OfflineIQL:
         """``path/iql.safetensors`` (every network and the normalisation) and ``path/iql.json``."""
         if self.nets is None:
             raise RuntimeError("nothing to save: no policy learned yet")
-        path = Path(path)
-        path.mkdir(parents=True, exist_ok=True)
-        tensors = {k: v.detach().contiguous().cpu() for k, v in self.nets.state_dict().items()}
-        save_file(tensors, str(path / WEIGHTS_FILE))
-        (path / CONFIG_FILE).write_text(json.dumps(self.meta, indent=2))
-        return path
+        return self._save_module(path, self.nets)
 
     @classmethod
     def load(
@@ -447,19 +416,8 @@ class OfflineIQL:
             CheckpointError: a record or weights written for another model.
             ValueError: ``env`` of another domain, or another VLM.
         """
-        from founder_gym.tasks import resolve_domain
-
         path = Path(path)
-        if not (path / CONFIG_FILE).is_file() or not (path / WEIGHTS_FILE).is_file():
-            raise FileNotFoundError(
-                f"{path} is not a saved offline IQL ({CONFIG_FILE} or {WEIGHTS_FILE} missing)"
-            )
-        meta = json.loads((path / CONFIG_FILE).read_text())
-        require_keys(meta, META_KEYS, path / CONFIG_FILE)
-        if env is not None and resolve_domain(env) != meta["domain"]:
-            raise ValueError(
-                f"{path}: IQL agent of domain {meta['domain']!r}, not {resolve_domain(env)!r}"
-            )
+        meta = cls._read_record(path, env, META_KEYS)
         config = config_from_dict(IQLConfig, meta["config"], path / CONFIG_FILE)
         record = meta["vlm"]
         kwargs = {k: v for k, v in record.items() if k not in ("name", "identity")}

@@ -10,7 +10,6 @@ policy weights (``torch.load(weights_only=True)``), never its pickled parts.
 
 from __future__ import annotations
 
-import json
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -22,10 +21,10 @@ import torch.nn.functional as F
 from stable_baselines3 import TD3
 from tqdm import trange
 
-from founder_gym.agents.prompt_goals import IgnoredPrompts, prompt_digest
 from founder_gym.baselines.dataset_buffer import DatasetReplayBuffer
 from founder_gym.baselines.drq import DrQEncoder
 from founder_gym.baselines.frame_stack import push_frames
+from founder_gym.baselines.prompted import PromptedBaseline
 from founder_gym.common.checkpoint_io import config_from_dict, load_weights
 from founder_gym.common.distributed import announce, describe
 from founder_gym.common.precision import autocast, check_precision
@@ -175,7 +174,7 @@ def vlm_rewards(
     ]
 
 
-class OfflineTD3:
+class OfflineTD3(PromptedBaseline):
     """SB3 TD3 trained offline on a dataset for one prompt, with the ``predict`` signature.
 
     Args:
@@ -184,7 +183,13 @@ class OfflineTD3:
         preset: ``tiny``, ``small`` or ``paper``.
         bc: TD3+BC with alpha 2.5 instead of plain TD3.
         config: overrides the preset.
+        vlm_kwargs: ``load_vlm`` arguments when ``vlm`` is a name.
+        progress: progress bars.
     """
+
+    name = "offline TD3"
+    config_file = CONFIG_FILE
+    weights_file = MODEL_FILE
 
     def __init__(
         self,
@@ -196,27 +201,12 @@ class OfflineTD3:
         vlm_kwargs: dict[str, Any] | None = None,
         progress: bool = True,
     ) -> None:
-        from founder_gym.tasks import resolve_domain
-
         chosen = choose(PRESETS, preset, "TD3")
-        self.domain = resolve_domain(env_id_or_domain)
+        super().__init__(env_id_or_domain, vlm, vlm_kwargs, progress)
         self.config = config or chosen
         if bc and self.config.bc_alpha is None:
             self.config = replace(self.config, bc_alpha=2.5)
-        self._vlm_spec, self._vlm_kwargs = vlm, dict(vlm_kwargs or {})
-        self._vlm = None if isinstance(vlm, str) else vlm
-        self.progress = progress
         self.model: TD3BC | None = None
-        self.meta: dict[str, Any] = {}
-        self._ignored = IgnoredPrompts()
-
-    @property
-    def vlm(self) -> Any:
-        if self._vlm is None:
-            from founder_gym.vlm import load_vlm
-
-            self._vlm = load_vlm(self._vlm_spec, **self._vlm_kwargs)
-        return self._vlm
 
     def _build(self, image_size: int, action_space: gym.spaces.Box) -> TD3BC:
         c = self.config
@@ -256,23 +246,12 @@ class OfflineTD3:
 
         from founder_gym.vlm.embed import embed_dataset
 
-        data = dataset if isinstance(dataset, OfflineDataset) else OfflineDataset(dataset)
-        if data.domain != self.domain:
-            raise DatasetError(
-                f"{data.root}: dataset of domain {data.domain!r}, the agent's is {self.domain!r}"
-            )
+        data = self._open_dataset(dataset)
         if data.discrete:
             raise DatasetError(
                 f"{data.root}: TD3 needs continuous actions, the dataset's are discrete"
             )
-        if isinstance(prompt, str):
-            e = self.vlm.embed_text([prompt])
-        elif isinstance(prompt, np.ndarray):
-            e = self.vlm.embed_video(prompt[None])
-        else:
-            raise TypeError(
-                f"a prompt must be a str or a uint8 (F, H, W, 3) array, got {type(prompt).__name__}"
-            )
+        e = self._embed_prompt(prompt)
         embed_dataset(data.root, self.vlm, progress=self.progress)
         rewards = vlm_rewards(data.root, self.vlm.identity, e)
         self.model = self._build(data.image_size, data.action_space)
@@ -300,8 +279,7 @@ class OfflineTD3:
                 )
         self.meta = {
             "domain": self.domain,
-            "prompt": prompt if isinstance(prompt, str) else "<video>",
-            "prompt_id": prompt_digest(prompt),
+            **self._prompt_record(prompt),
             "vlm": self.vlm.identity,
             "image_size": data.image_size,
             "action_space": {
@@ -326,9 +304,7 @@ class OfflineTD3:
         if self.model is None:
             raise RuntimeError("no policy yet: call learn(...) or OfflineTD3.load(...)")
         state, single = push_frames(observation, state, episode_start, self.config.frames)
-        if self.meta.get("prompt_id") is not None:
-            n = 1 if single else len(state)
-            self._ignored.check(observation, n, self.meta["prompt_id"], self.meta["prompt"])
+        self._check_observation_prompt(observation, 1 if single else len(state))
         action, _ = self.model.predict(state, deterministic=deterministic)
         return (action[0] if single else action), state
 
@@ -343,7 +319,7 @@ class OfflineTD3:
             self.model.save(path / MODEL_FILE)
         finally:
             self.model.replay_buffer = buffer
-        (path / CONFIG_FILE).write_text(json.dumps(self.meta, indent=2))
+        self._write_record(path)
         return path
 
     @classmethod
@@ -354,18 +330,8 @@ class OfflineTD3:
             FileNotFoundError: not a saved offline TD3.
             ValueError: ``env`` of another domain.
         """
-        from founder_gym.tasks import resolve_domain
-
         path = Path(path)
-        if not (path / CONFIG_FILE).is_file() or not (path / MODEL_FILE).is_file():
-            raise FileNotFoundError(
-                f"{path} is not a saved offline TD3 ({CONFIG_FILE} or {MODEL_FILE} missing)"
-            )
-        meta = json.loads((path / CONFIG_FILE).read_text())
-        if env is not None and resolve_domain(env) != meta["domain"]:
-            raise ValueError(
-                f"{path}: TD3 agent of domain {meta['domain']!r}, not {resolve_domain(env)!r}"
-            )
+        meta = cls._read_record(path, env, ("domain", "image_size", "action_space"))
         config = config_from_dict(TD3Config, meta.get("config"), path / CONFIG_FILE)
         agent = cls(meta["domain"], preset="small", config=config, progress=progress)
         space = gym.spaces.Box(
