@@ -30,6 +30,9 @@ sys.exit(0 if path.is_file() and json.loads(path.read_text())['eval_normalized']
 # Shortest budgets first in each lane, so the most experts finish in a bounded session
 # (a run that does not finish within the session is lost with it: runs/ does not survive);
 # the quadruped last: at 125-150k SAC steps it had not learnt to roll off its back.
-lane cheetah-stand walker-stand walker-walk stickman-stand stickman-run quadruped-walk &
+# stickman-run comes after quadruped-walk: its evaluations levelled off at 0.29-0.30
+# normalized from 150k to 250k steps (results/issue15), so the lane's time goes first to
+# the task that still climbs.
+lane cheetah-stand walker-stand walker-walk stickman-stand quadruped-walk stickman-run &
 lane cheetah-run walker-run stickman-walk quadruped-stand quadruped-run &
 wait

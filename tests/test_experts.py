@@ -113,8 +113,13 @@ def test_tiny_sac_expert_beats_random_on_reach(tmp_path):
     )
     score = evaluate_expert(expert, "reach-bottom-right", episodes=5, seed=3)
     assert score.metric == "normalized" and score.value > 0.6
-    with pytest.raises(CheckpointError, match="only steps, train_episode_steps may change"):
+    with pytest.raises(CheckpointError, match="only steps, train_episode_steps, tilt_curr"):
         train_expert("reach-center", tmp_path / "run", preset("tiny"), progress=False)
+    # the reset curriculum may change on resume (the finished run returns at once)
+    again = train_expert(
+        "reach-bottom-right", tmp_path / "run", preset("tiny", tilt_curriculum=0.3), progress=False
+    )
+    assert again.steps == 3000
 
     # A run warm-started from that expert acts with it from its first step: its critic-only
     # updates leave the actor as it was, and a short run keeps the competence.

@@ -31,6 +31,13 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         "setting, see experts.config.TASK_TRAIN_EPISODE); may change on resume",
     )
     q.add_argument(
+        "--tilt-curriculum",
+        type=float,
+        help="fraction of the run over which the quadruped's reset tilt grows to upside "
+        "down (default: the task's setting, see experts.config.TASK_TILT_CURRICULUM); may "
+        "change on resume",
+    )
+    q.add_argument(
         "--init-from",
         help="start the actor from an expert: a .safetensors file or a task whose shipped "
         "final expert is used (default: the task's own shipped expert, else its curriculum, "
@@ -75,13 +82,22 @@ def _train(args: argparse.Namespace, console: Console) -> int:
         config = ExpertConfig.from_json(recorded)
         if cut is None and "train_episode_steps" not in recorded:  # a run from before the cut
             cut = task_config(args.task).train_episode_steps
-        changes = {"steps": args.steps, "train_episode_steps": cut}
+        changes = {
+            "steps": args.steps,
+            "train_episode_steps": cut,
+            "tilt_curriculum": args.tilt_curriculum,
+        }
         changes = {k: v for k, v in changes.items() if v is not None}
         if changes:
             config = preset("small", **{**config.to_json(), **changes})
     else:
         config = task_config(
-            args.task, args.preset, steps=args.steps, algorithm=args.algo, train_episode_steps=cut
+            args.task,
+            args.preset,
+            steps=args.steps,
+            algorithm=args.algo,
+            train_episode_steps=cut,
+            tilt_curriculum=args.tilt_curriculum,
         )
     report = train_expert(args.task, run, config, seed=args.seed, init_from=init)
     console.print(

@@ -219,11 +219,14 @@ TASK_STOP: dict[str, float] = {
 # ~40 steps: once it lies on its back, no motion we searched rolls it over (results/issue15).
 # 150-step training episodes give SAC 3.3x more of those landings per env step than 500.
 # Initial-state curriculum (ExpertConfig.tilt_curriculum) per task: the quadruped starts
-# near upright and is tilted ever more over the first half of its run.
+# near upright and is tilted ever more over the first part of its run. quadruped-stand's
+# evaluations (200k budget, half of it the curriculum) jumped from 0.2 to 0.94 within 75k
+# steps after the curriculum ended (results/issue15); walk and run (500k budgets) take the
+# same 100k-step curriculum, a fifth of their runs.
 TASK_TILT_CURRICULUM: dict[str, float] = {
     "quadruped-stand": 0.5,
-    "quadruped-walk": 0.5,
-    "quadruped-run": 0.5,
+    "quadruped-walk": 0.2,
+    "quadruped-run": 0.2,
 }
 
 TASK_TRAIN_EPISODE: dict[str, int] = {

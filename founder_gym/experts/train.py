@@ -49,9 +49,10 @@ SNAPSHOT_DIR = "snapshots"
 SUMMARY_FILE = "summary.json"
 LOG_EVERY = 1_000
 RECENT_EPISODES = 10
-# Config fields a run may change when it is resumed: how long it trains and how its
-# training episodes are cut (the buffer and the networks stay valid for either).
-RESUMABLE_CHANGES = ("steps", "train_episode_steps")
+# Config fields a run may change when it is resumed: how long it trains, how its training
+# episodes are cut and how long its reset curriculum lasts (the buffer and the networks stay
+# valid for each: they only change which episodes come next).
+RESUMABLE_CHANGES = ("steps", "train_episode_steps", "tilt_curriculum")
 
 
 def make_state_env(task: str, seed: int | None = None) -> gym.Env:
