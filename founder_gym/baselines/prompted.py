@@ -18,6 +18,7 @@ import torch
 
 from founder_gym.agents.prompt_goals import IgnoredPrompts, prompt_digest
 from founder_gym.agents.vlm_record import load_checked_vlm
+from founder_gym.common.checkpoint_io import atomic_write_bytes, require_keys
 from founder_gym.data.dataset import OfflineDataset
 
 
@@ -108,8 +109,6 @@ class PromptedBaseline:
 
     def _write_record(self, path: Path) -> None:
         """Write the agent's record (``config_file``) atomically into ``path``."""
-        from founder_gym.common.checkpoint_io import atomic_write_bytes
-
         atomic_write_bytes(path / self.config_file, json.dumps(self.meta, indent=2).encode())
 
     def _save_module(self, path: str | Path, module: torch.nn.Module) -> Path:
@@ -124,9 +123,7 @@ class PromptedBaseline:
         return path
 
     @classmethod
-    def _read_record(
-        cls, path: Path, env: str | None, keys: tuple[str, ...] = ("domain", "config")
-    ) -> dict[str, Any]:
+    def _read_record(cls, path: Path, env: str | None, keys: tuple[str, ...]) -> dict[str, Any]:
         """The saved folder's record, checked: both files present, ``keys`` in it, and the
         agent's domain ``env``'s (when given).
 
@@ -135,7 +132,6 @@ class PromptedBaseline:
             CheckpointError: a key is missing.
             ValueError: ``env`` of another domain.
         """
-        from founder_gym.common.checkpoint_io import require_keys
         from founder_gym.tasks import resolve_domain
 
         record, weights = path / cls.config_file, path / cls.weights_file
