@@ -370,3 +370,37 @@ def test_a_run_starts_from_its_own_shipped_expert_else_its_curriculum(tmp_path, 
     saved.parent.mkdir()
     saved.write_text(json.dumps({"task": "quadruped-walk", "init_from": "first.safetensors"}))
     assert _init_source("quadruped-walk", None, "small", saved) == "first.safetensors"
+
+
+def test_a_shaped_target_speed_scores_run_like_walk_and_only_where_a_task_has_one(tmp_path):
+    from founder_gym.experts.train import make_state_env
+
+    walk, run = make_state_env("stickman-walk", seed=3), make_state_env("stickman-run", seed=3)
+    run.unwrapped.set_target_speed(1.0)  # stickman-walk's own target speed
+    walk.reset(seed=5), run.reset(seed=5)
+    rng = np.random.default_rng(0)
+    for _ in range(30):
+        action = rng.uniform(-1, 1, walk.action_space.shape).astype(np.float32)
+        (_, r_walk, *_), (_, r_run, *_) = walk.step(action), run.step(action)
+        assert r_run == pytest.approx(r_walk)
+    with pytest.raises(ValueError, match="cheetah-run has no target speed"):
+        make_state_env("cheetah-run").unwrapped.set_target_speed(2.0)
+    with pytest.raises(ValueError, match="positive number of m/s"):
+        run.unwrapped.set_target_speed(0.0)
+    with pytest.raises(ValueError, match="train_move_speed must be a positive number"):
+        ExpertConfig(train_move_speed=-1.0)
+    # a run with the shaped reward trains, and a resume may not change its target speed
+    # (the buffer's rewards are the old target's)
+    config = preset("tiny", steps=400, checkpoint_every=200, learning_starts=200)
+    shaped = replace(config, train_move_speed=1.0)
+    report = train_expert("stickman-run", tmp_path / "run", shaped, progress=False)
+    assert report.steps == 400
+    saved = json.loads((tmp_path / "run" / "config.json").read_text())["config"]
+    assert saved["train_move_speed"] == 1.0
+    with pytest.raises(CheckpointError, match="only steps"):
+        train_expert(
+            "stickman-run",
+            tmp_path / "run",
+            replace(shaped, steps=600, train_move_speed=2.0),
+            progress=False,
+        )

@@ -38,6 +38,14 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         "change on resume",
     )
     q.add_argument(
+        "--train-move-speed",
+        type=float,
+        help="score training episodes with the task's reward at this target speed (m/s; "
+        "walk and run of walker and stickman): a shaped reward, evaluations keep the task's "
+        "own (default: the task's setting, see experts.config.TASK_TRAIN_MOVE_SPEED); fixed "
+        "for a run",
+    )
+    q.add_argument(
         "--init-from",
         help="start the actor from an expert: a .safetensors file or a task whose shipped "
         "final expert is used (default: the task's own shipped expert, else its curriculum, "
@@ -86,6 +94,7 @@ def _train(args: argparse.Namespace, console: Console) -> int:
             "steps": args.steps,
             "train_episode_steps": cut,
             "tilt_curriculum": args.tilt_curriculum,
+            "train_move_speed": args.train_move_speed,  # not resumable: the check says so
         }
         changes = {k: v for k, v in changes.items() if v is not None}
         if changes:
@@ -98,6 +107,7 @@ def _train(args: argparse.Namespace, console: Console) -> int:
             algorithm=args.algo,
             train_episode_steps=cut,
             tilt_curriculum=args.tilt_curriculum,
+            train_move_speed=args.train_move_speed,
         )
     report = train_expert(args.task, run, config, seed=args.seed, init_from=init)
     console.print(

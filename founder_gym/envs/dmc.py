@@ -117,6 +117,27 @@ class DMCEnv(PromptEnv):
             info["task_rewards"] = {self.task_spec.name: reward, **others}
         return reward, False, truncated, info
 
+    def set_target_speed(self, speed: float) -> None:
+        """Change the target speed of this env's locomotion reward (the walker's and the
+        stickman's walk and run: ``v`` of ``tol(forward_velocity, [v, inf), margin v/2)``) to
+        ``speed`` m/s: a shaped training reward for the privileged experts
+        (``ExpertConfig.train_move_speed``); the task's own reward is unchanged elsewhere.
+
+        Raises:
+            ValueError: a task without a target speed (standing, flipping, cheetah,
+                quadruped), or a speed that is not a positive number.
+        """
+        task = self._dmc.task
+        current = getattr(task, "_move_speed", None)
+        if not isinstance(current, (int, float)) or current <= 0:
+            raise ValueError(
+                f"{self.task_spec.name} has no target speed to change (only the walk and run "
+                "tasks of walker and stickman have one)"
+            )
+        if isinstance(speed, bool) or not isinstance(speed, (int, float)) or not speed > 0:
+            raise ValueError(f"target speed must be a positive number of m/s, got {speed!r}")
+        task._move_speed = float(speed)
+
     def drop_at(self, orientation: np.ndarray) -> dict[str, Any]:
         """Re-place the quadruped's torso at ``orientation`` (a unit quaternion ``(w, x, y,
         z)``) just above the floor, as the task's own reset places it at a random one, and

@@ -51,6 +51,11 @@ class ExpertConfig:
             (``train_expert(init_from=...)``), the first updates train the critics only, so
             that the actor is not pulled by critics that have not yet valued it. The
             ``learning_starts`` steps before them are then acted by that actor, not at random.
+        train_move_speed: with a value, training episodes are scored with the task's
+            reward at this target speed (m/s) in place of its own (``DMCEnv.set_target_speed``;
+            walk and run of walker and stickman only): a shaped reward whose speed term
+            saturates sooner. Evaluations (checkpoints, snapshots, ``expert eval``) always use
+            the task's own reward; training returns in the log and TensorBoard are shaped.
         init_alpha_warm: the entropy temperature a warm-started run begins with, in place of
             ``init_alpha``: the actor it starts from is near-deterministic, and a cold
             temperature's entropy bonus first makes it random (stickman-run started from
@@ -82,6 +87,7 @@ class ExpertConfig:
     tilt_curriculum: float = 0.0
     init_critic_updates: int = 10_000
     init_alpha_warm: float = 1e-3
+    train_move_speed: float | None = None
 
     def __post_init__(self) -> None:
         cut = self.train_episode_steps
@@ -108,6 +114,11 @@ class ExpertConfig:
                 f"init_alpha and init_alpha_warm must be > 0, got {self.init_alpha}, "
                 f"{self.init_alpha_warm}"
             )
+        speed = self.train_move_speed
+        if speed is not None and (
+            isinstance(speed, bool) or not isinstance(speed, (int, float)) or not speed > 0
+        ):
+            raise ValueError(f"train_move_speed must be a positive number or None, got {speed!r}")
         if self.learning_starts < 0 or self.updates_per_step < 1:
             raise ValueError(
                 f"learning_starts must be >= 0 and updates_per_step >= 1, got "
@@ -229,6 +240,11 @@ TASK_TILT_CURRICULUM: dict[str, float] = {
     "quadruped-run": 0.2,
 }
 
+# Shaped training reward (ExpertConfig.train_move_speed) per task: the target speed (m/s)
+# that training episodes are scored at in place of the task's own. None yet: see
+# results/issue15 for the runs that tried it.
+TASK_TRAIN_MOVE_SPEED: dict[str, float] = {}
+
 TASK_TRAIN_EPISODE: dict[str, int] = {
     "quadruped-stand": 150,
     "quadruped-walk": 150,
@@ -251,13 +267,15 @@ TASK_INIT: dict[str, str] = {
 
 def task_config(task: str, name: str = "small", **overrides: object) -> ExpertConfig:
     """Preset ``name`` with, for the ``small`` preset (the shipped experts'), the task's step
-    budget, early-stop score, training-episode cut and tilt curriculum where it has them."""
+    budget, early-stop score, training-episode cut, tilt curriculum and shaped target speed
+    where it has them."""
     given = (
         {
             "steps": TASK_STEPS.get(task),
             "stop_at": TASK_STOP.get(task),
             "train_episode_steps": TASK_TRAIN_EPISODE.get(task),
             "tilt_curriculum": TASK_TILT_CURRICULUM.get(task),
+            "train_move_speed": TASK_TRAIN_MOVE_SPEED.get(task),
         }
         if name == "small"
         else {}

@@ -183,6 +183,8 @@ def train_expert(
     _check_run_config(run, payload)
     torch.set_num_threads(config.torch_threads)
     env = make_state_env(task)
+    if config.train_move_speed is not None:  # a shaped training reward
+        env.unwrapped.set_target_speed(config.train_move_speed)
     state_dim = env.observation_space["state"].shape[0]
     action_dim = env.action_space.shape[0]
     torch.manual_seed(seed)
