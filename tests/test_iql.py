@@ -152,12 +152,16 @@ def test_config_values_are_checked():
 
 
 def test_multidiscrete_policy_learns_the_rewarded_choice(tmp_path):
-    """One-step bandit: reward 1 only for the slot choices (2, 0); the policy must pick them."""
+    """One-step bandit: reward 1 only for the slot choices (2, 0); the policy must pick them
+    in each of four observed states. (The states repeat: with a distinct random observation
+    per transition, the advantage-weighted policy also fits the behaviour's random actions to
+    the noise, and its picks depended on the global RNG that earlier tests left.)"""
     rng = np.random.default_rng(0)
     n, dim = 2000, 8
     actions = torch.from_numpy(rng.integers(0, [3, 2], (n, 2)))
     rewards = ((actions[:, 0] == 2) & (actions[:, 1] == 0)).float()
-    embeddings = torch.randn(2 * n, dim)
+    states = torch.randn(4, dim, generator=torch.Generator().manual_seed(0))
+    embeddings = states[torch.from_numpy(rng.integers(0, 4, 2 * n))]
     transitions = Transitions(
         embeddings, torch.arange(0, 2 * n, 2), actions, rewards, torch.ones(n)
     )
@@ -165,9 +169,9 @@ def test_multidiscrete_policy_learns_the_rewarded_choice(tmp_path):
     codec = ActionCodec.of(gym.spaces.MultiDiscrete([3, 2]))
     agent._train(transitions, codec, 300, tmp_path / "train", resume=False)
     with torch.no_grad():
-        obs = agent.nets.normalise(embeddings[:64])
+        obs = agent.nets.normalise(states)
         picks = codec.to_env(agent.nets.policy.act(obs, True, agent._generator))
-    assert (picks == [2, 0]).all(axis=1).mean() > 0.9
+    assert (picks == [2, 0]).all(), picks
     assert (tmp_path / "train" / "metrics.jsonl").is_file()
     assert any((tmp_path / "train" / "tb").iterdir())
 
