@@ -19,8 +19,10 @@ RESULTS=${RESULTS:-results/issue15}
 BASE=${BASE:-runs/vlm/mini-base.safetensors}
 OUT_VLM=${OUT_VLM:-runs/vlm/mini.safetensors}
 export MUJOCO_GL=${MUJOCO_GL:-egl}
-# One thread per process: with two workers on two cores, more threads only contend.
+# One thread per collection worker: with two workers on two cores, more threads only
+# contend. The VLM steps below run alone and take every core (VLM_THREADS).
 export OMP_NUM_THREADS=1
+VLM_THREADS=${VLM_THREADS:-$(nproc)}
 
 # Only the asked domains' RL experts must be shipped: a domain whose experts are done is
 # collected while another's still train.
@@ -51,10 +53,11 @@ for domain in cheetah walker stickman quadruped kitchen crafter reach; do
   all+=("$DATA/cpu-small-$domain-v0")
 done
 resume=()
-[ -d "$BASE.train" ] && resume=(--resume)
-[ -f "$BASE" ] || $FG vlm train "${all[@]}" --out "$BASE" "${resume[@]}"
+# resume only from a written checkpoint (a run killed before its first has none)
+[ -f "$BASE.train/checkpoint/state.json" ] && resume=(--resume)
+[ -f "$BASE" ] || OMP_NUM_THREADS=$VLM_THREADS $FG vlm train "${all[@]}" --out "$BASE" "${resume[@]}"
 [ -d "$DATA/reach-captions-v0" ] || $FG collect reach --policy random --steps 20000 \
   --out "$DATA/reach-captions-v0" --seed 7
-[ -f "$OUT_VLM" ] || $FG vlm tune-text "$DATA/reach-captions-v0" --base "$BASE" \
+[ -f "$OUT_VLM" ] || OMP_NUM_THREADS=$VLM_THREADS $FG vlm tune-text "$DATA/reach-captions-v0" --base "$BASE" \
   --out "$OUT_VLM" --steps 1500
 $FG vlm eval "${all[@]}" --model "$OUT_VLM" | tee "$RESULTS/vlm_eval.txt"
