@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from founder_gym.tasks import TASKS
-from founder_gym.vlm.captions import caption_clip, caption_meaning
+from founder_gym.vlm.captions import caption_clip, caption_meaning, cheetah_feet_heights
 
 
 def _cheetah(pitch=0.0, speed=0.0, spin=0.0):
@@ -25,14 +25,16 @@ def _walker(upright=1.0, height=1.3, speed=0.0, spin=0.0):
     ("domain", "states", "words"),
     [
         ("cheetah", _cheetah(pitch=-1.5), ("back legs", "hind legs", "vertically")),
-        ("cheetah", _cheetah(speed=6.0), ("sprinting", "fast", "high speed")),
+        ("cheetah", _cheetah(speed=6.0), ("running", "sprinting", "high speed")),
         ("cheetah", _cheetah(spin=8.0), ("flip", "rotating", "spinning")),
         (
             "walker",
             _walker(upright=-0.9, height=0.2),
             ("upside down", "on its back", "turned over"),
         ),
-        ("walker", _walker(speed=2.0), ("moving forward", "walking ahead", "going forward")),
+        ("walker", _walker(speed=1.2), ("walking forward", "walking ahead", "stepping forward")),
+        ("walker", _walker(speed=2.0), ("walking briskly", "striding", "quick pace")),
+        ("walker", _walker(speed=4.0), ("running", "sprinting", "high speed")),
         ("walker", _walker(spin=-6.0), ("backflip", "backward")),
     ],
 )
@@ -41,6 +43,48 @@ def test_locomotion_words(domain, states, words):
     for _ in range(10):
         text = caption_clip(domain, states, rng)
         assert any(w in text for w in words), text
+
+
+def _quadruped(speed=0.0):
+    s = np.zeros((8, 78))
+    s[:, 44], s[:, 47] = speed, 1.0
+    return s
+
+
+def test_gait_words_follow_the_froude_number_of_each_body():
+    """The same speed is a run for the short-legged quadruped and a walk for the walker."""
+    rng = np.random.default_rng(0)
+    for _ in range(10):
+        assert re.search(
+            r"running|sprinting|high speed", caption_clip("quadruped", _quadruped(1.6), rng)
+        )
+        assert re.search(
+            r"walking|striding|stepping", caption_clip("walker", _walker(speed=1.6), rng)
+        )
+    assert caption_meaning("walker", _walker(speed=1.6)) != caption_meaning(
+        "walker", _walker(speed=2.5)
+    )
+
+
+def _cheetah_on_one_end(pitch):
+    s = _cheetah(pitch=pitch)
+    s[:, 0] = 0.1 - cheetah_feet_heights(s).min(1)  # rootz: the lower foot on the floor
+    return s
+
+
+def test_cheetah_standing_on_either_end_is_told_by_its_feet():
+    rng = np.random.default_rng(0)
+    front = _cheetah_on_one_end(1.3)  # nose down: back foot up, front foot on the floor
+    back, front_feet = cheetah_feet_heights(front).mean(0)
+    assert back > 0.75 and front_feet < 0.26
+    for _ in range(10):
+        assert "front" in caption_clip("cheetah", front, rng)
+        assert re.search(
+            "back legs|hind legs|vertically",
+            caption_clip("cheetah", _cheetah_on_one_end(-1.3), rng),
+        )
+    level = caption_clip("cheetah", _cheetah(), rng)
+    assert not re.search("standing up|upright on", level), level
 
 
 def test_reach_and_crafter_and_kitchen():
@@ -58,6 +102,10 @@ def test_reach_and_crafter_and_kitchen():
     crafter[:, 20] = 1.0  # daylight
     crafter[-1, 5] = 1  # wood +1
     assert any(w in caption_clip("crafter", crafter, rng) for w in ("wood", "tree", "logs"))
+    crafter[-1, 5] = -2  # wood spent with no tool made: a table was placed
+    assert "table" in caption_clip("crafter", crafter, rng)
+    crafter[-1, 13] = 1  # ... unless a wooden sword came of it
+    assert "table" not in caption_clip("crafter", crafter, rng)
     kitchen = np.zeros((8, 59))
     kitchen[:, 31] = np.linspace(0, -0.7, 8)  # microwave door opening
     assert "microwave" in caption_clip("kitchen", kitchen, rng)
@@ -82,3 +130,24 @@ def test_meaning_ignores_paraphrases_but_not_attributes():
     )  # ... meaning not
     assert caption_meaning("cheetah", fast) != caption_meaning("cheetah", still)
     assert caption_meaning("cheetah", fast).startswith("cheetah: ")
+
+
+def test_crafter_deeds_come_from_achievement_counters_when_recorded():
+    """A drink with a full bar changes no inventory count: the counter still tells it."""
+    from founder_gym.envs.crafter import ACHIEVEMENT_NAMES, ITEM_NAMES, STATE_EXTRAS
+    from founder_gym.vlm import captions_crafter
+
+    assert captions_crafter._CRAFTER_ITEMS == ITEM_NAMES
+    assert captions_crafter._CRAFTER_ACHIEVEMENTS == ACHIEVEMENT_NAMES
+    assert captions_crafter._CRAFTER_EXTRAS == STATE_EXTRAS
+    rng = np.random.default_rng(0)
+    s = np.zeros((8, len(ITEM_NAMES) + STATE_EXTRAS + len(ACHIEVEMENT_NAMES)))
+    s[:, len(ITEM_NAMES) + 4] = 1.0  # daylight
+    s[:, ITEM_NAMES.index("drink")] = 9  # full, before and after
+    first = len(ITEM_NAMES) + STATE_EXTRAS
+    s[-1, first + ACHIEVEMENT_NAMES.index("collect_drink")] = 1
+    assert re.search("drink|quench", caption_clip("crafter", s, rng))
+    s[-1, first + ACHIEVEMENT_NAMES.index("collect_drink")] = 0
+    s[-1, first + ACHIEVEMENT_NAMES.index("defeat_zombie")] = 1
+    for _ in range(5):
+        assert re.search("zombie|monster", caption_clip("crafter", s, rng))

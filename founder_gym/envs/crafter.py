@@ -20,7 +20,9 @@ defeat-zombie      defeat a zombie            defeat_zombie
   rises; ``info["success"]`` says the same, ``info["achievements"]`` holds every counter.
   The metric is the success rate (an episode succeeds if any step does).
 - Episodes last 500 steps, or end (terminated) when the player dies.
-- ``state``: inventory counts, position, facing, daylight and sleeping (privileged).
+- ``state``: inventory counts (``ITEM_NAMES``), position (2), facing (2), daylight,
+  sleeping, then the achievement counters (``ACHIEVEMENT_NAMES``) (privileged: captions
+  read what the player did from them, even where the inventory is full).
 """
 
 from __future__ import annotations
@@ -45,6 +47,8 @@ TASK_ACHIEVEMENTS: dict[str, str] = {
 }
 ACTION_NAMES: tuple[str, ...] = tuple(constants.actions)
 ITEM_NAMES: tuple[str, ...] = tuple(constants.items)
+ACHIEVEMENT_NAMES: tuple[str, ...] = tuple(constants.achievements)
+STATE_EXTRAS = 6  # position (2), facing (2), daylight, sleeping
 EPISODE_STEPS = 500
 WORLD_AREA = (64, 64)
 VIEW_CELLS = (9, 9)
@@ -81,11 +85,11 @@ class CrafterEnv(PromptEnv):
         if task not in TASK_ACHIEVEMENTS:
             raise ValueError(f"unknown crafter task {task!r}; known: {sorted(TASK_ACHIEVEMENTS)}")
         check_positive_int("episode_steps", episode_steps)
-        # state: inventory, position (2), facing (2), daylight, sleeping
+        # state: inventory, position (2), facing (2), daylight, sleeping, achievements
         super().__init__(
             f"crafter-{task}",
             spaces.Discrete(len(ACTION_NAMES)),
-            len(ITEM_NAMES) + 6,
+            len(ITEM_NAMES) + STATE_EXTRAS + len(ACHIEVEMENT_NAMES),
             image_size=image_size,
             prompt=prompt,
             render_mode=render_mode,
@@ -160,4 +164,5 @@ class CrafterEnv(PromptEnv):
         player = self._game._player
         inventory = [player.inventory[name] for name in ITEM_NAMES]
         extra = [*player.pos, *player.facing, self._game._world.daylight, float(player.sleeping)]
-        return np.asarray(inventory + extra, np.float32)
+        achieved = [player.achievements[name] for name in ACHIEVEMENT_NAMES]
+        return np.asarray(inventory + extra + achieved, np.float32)

@@ -9,19 +9,36 @@ its posture, height, speed and direction, rotation (locomotion); which object mo
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Sequence
 
+import mujoco
 import numpy as np
 
+from founder_gym.vlm.captions_crafter import caption_crafter
+from founder_gym.vlm.captions_crafter import pick as _pick
+
 # Thresholds (SI units; angles in radians, angular velocities in rad/s).
-FAST = 4.0
-MOVING = 1.0
-STILL = 0.4
+# Gaits are told apart by the Froude number Fr = v^2 / (g * leg length), the dimensionless
+# speed at which legged animals of any size change gait: walking gives way to running near
+# Fr = 0.5 (Alexander, "Optimization and gaits in the locomotion of vertebrates", 1989), so
+# a 1 m legged walker runs above about 2.2 m/s and the 0.38 m legged quadruped above 1.4.
+GRAVITY = 9.81
+RUN_FROUDE = 0.5  # walk -> run transition
+BRISK_FROUDE = 0.25  # the faster half of walking speeds
+SLOW_FROUDE = 0.1  # below: moving slowly (or backward, when negative)
+STILL_FROUDE = 0.02  # below: staying in place
+# Leg length (hip to foot, metres) of each body, measured on its MuJoCo model at rest.
+LEG_LENGTH: dict[str, float] = {"cheetah": 0.6, "walker": 0.95, "stickman": 0.95, "quadruped": 0.38}
 SPIN = 3.0
 UPRIGHT = 0.8
 INVERTED = -0.5
-NOSE_UP = -1.0  # cheetah body pitch (rooty) when standing on its back legs
+NOSE_UP = -1.0  # cheetah body pitch (rooty) when rearing up on its back legs
 NOSE_DOWN = 1.0
+# A cheetah stands on one end when one foot is well up and the other on the floor (the
+# cheetah-stand task's terms, halfway into their margins).
+CHEETAH_HIGH_FOOT = 0.75
+CHEETAH_LOW_FOOT = 0.26
 KITCHEN_MOVED = 0.02
 
 GENERIC_BODY_FRACTION = 0.3
@@ -34,20 +51,29 @@ BODIES: dict[str, tuple[str, ...]] = {
 }
 
 
-def _pick(rng: np.random.Generator, options: Sequence[str]) -> str:
-    return options[int(rng.integers(len(options)))]
-
-
-def _speed_phrase(v: float, rng: np.random.Generator) -> str:
-    if v > FAST:
+def _speed_phrase(v: float, leg: float, rng: np.random.Generator) -> str:
+    """Words for forward speed ``v`` (m/s) of a body with legs ``leg`` metres long."""
+    froude = v * abs(v) / (GRAVITY * leg)  # signed: negative when moving backward
+    if froude >= RUN_FROUDE:
         return _pick(
-            rng, ("sprinting forward", "running fast to the front", "moving forward at high speed")
+            rng,
+            (
+                "running forward",
+                "running fast to the front",
+                "sprinting forward",
+                "moving forward at high speed",
+                "running ahead",
+            ),
         )
-    if v > MOVING:
-        return _pick(rng, ("moving forward", "walking ahead", "going forward"))
-    if v < -MOVING:
+    if froude >= BRISK_FROUDE:
+        return _pick(
+            rng, ("walking briskly forward", "striding ahead quickly", "walking at a quick pace")
+        )
+    if froude >= SLOW_FROUDE:
+        return _pick(rng, ("walking forward", "walking ahead", "stepping forward"))
+    if froude <= -SLOW_FROUDE:
         return _pick(rng, ("moving backward", "going in reverse", "drifting backwards"))
-    if abs(v) < STILL:
+    if abs(froude) < STILL_FROUDE:
         return _pick(rng, ("staying in place", "not moving much", "holding still"))
     return _pick(rng, ("moving slowly", "shuffling along", "creeping forward"))
 
@@ -74,12 +100,14 @@ def _posture_phrase(
     return _pick(rng, ("crouched", "bent over", "leaning"))
 
 
-def _locomotion(body: str, posture: str, v: float, w: float, rng: np.random.Generator) -> str:
+def _locomotion(
+    body: str, posture: str, v: float, leg: float, w: float, rng: np.random.Generator
+) -> str:
     # Some captions leave the body out, so that motion words carry meaning of their own
     # (a prompt may name another embodiment than the one in the clip).
     if rng.random() < GENERIC_BODY_FRACTION:
         body = _pick(rng, GENERIC_BODIES)
-    parts = [body, posture, _speed_phrase(v, rng)]
+    parts = [body, posture, _speed_phrase(v, leg, rng)]
     spin = _spin_phrase(w, rng)
     if spin:
         parts[2] = spin
@@ -87,24 +115,59 @@ def _locomotion(body: str, posture: str, v: float, w: float, rng: np.random.Gene
     return template.format(*parts)
 
 
+@functools.lru_cache(maxsize=1)
+def _cheetah_model() -> mujoco.MjModel:
+    from dm_control.suite import cheetah
+
+    return mujoco.MjModel.from_xml_string(*cheetah.get_model_and_assets())
+
+
+def cheetah_feet_heights(s: np.ndarray) -> np.ndarray:
+    """Heights ``(F, 2)`` of the back and front foot (``bfoot``, ``ffoot`` bodies, as the
+    stand task measures them) from cheetah states ``(F, D)`` whose first 8 columns are
+    ``qpos[1:]``, by forward kinematics of dm_control's cheetah model."""
+    model = _cheetah_model()
+    data = mujoco.MjData(model)
+    feet = [model.body("bfoot").id, model.body("ffoot").id]
+    out = np.empty((len(s), 2))
+    for i, row in enumerate(s):
+        data.qpos[0] = 0.0  # rootx: the horizontal position does not change heights
+        data.qpos[1:] = row[: model.nq - 1]
+        mujoco.mj_kinematics(model, data)
+        out[i] = data.xpos[feet, 2]
+    return out
+
+
 def _cheetah(s: np.ndarray, rng: np.random.Generator) -> str:
     # state: qpos[1:] = rootz, rooty, 6 joints; qvel = rootx, rootz, rooty, 6 joints
     pitch, v, w = float(s[:, 1].mean()), float(s[:, 8].mean()), float(s[:, 10].mean())
+    back, front = cheetah_feet_heights(s).mean(0)
     body = _pick(rng, BODIES["cheetah"])
     if abs(w) > SPIN:
         posture = _pick(rng, ("in the air", "off the ground", "tumbling"))
-    elif pitch < NOSE_UP:
+    elif back < CHEETAH_LOW_FOOT and front > CHEETAH_HIGH_FOOT:
         posture = _pick(
             rng,
             ("upright on its back legs", "standing up on its hind legs", "balancing vertically"),
         )
+    elif front < CHEETAH_LOW_FOOT and back > CHEETAH_HIGH_FOOT:
+        posture = _pick(
+            rng,
+            (
+                "standing up on its front legs",
+                "balanced on its front foot, hind legs in the air",
+                "upright on its front legs",
+            ),
+        )
+    elif pitch < NOSE_UP:
+        posture = _pick(rng, ("rearing up", "tail down, nose in the air", "tipped backward"))
     elif pitch > NOSE_DOWN:
         posture = _pick(rng, ("nose down on its front legs", "tipped forward", "head down"))
     elif abs(np.cos(pitch)) < 0.3 or np.cos(pitch) < INVERTED:
         posture = _pick(rng, ("upside down", "on its back", "flipped over"))
     else:
         posture = _pick(rng, ("level on both legs", "horizontal", "on its feet"))
-    return _locomotion(body, posture, v, w, rng)
+    return _locomotion(body, posture, v, LEG_LENGTH["cheetah"], w, rng)
 
 
 def _planar(
@@ -116,7 +179,7 @@ def _planar(
         height = float(s[:, 2 * bodies].mean())
         v, w = float(s[:, 2 * bodies + 2].mean()), float(s[:, 2 * bodies + 3].mean())
         posture = _posture_phrase(upright, height, tall, rng)
-        return _locomotion(_pick(rng, BODIES[domain]), posture, v, w, rng)
+        return _locomotion(_pick(rng, BODIES[domain]), posture, v, LEG_LENGTH[domain], w, rng)
 
     return caption
 
@@ -125,7 +188,12 @@ def _quadruped(s: np.ndarray, rng: np.random.Generator) -> str:
     # state: egocentric joints (44), torso velocity (3), torso upright (1), imu (6), forces (24)
     v, upright = float(s[:, 44].mean()), float(s[:, 47].mean())
     return _locomotion(
-        _pick(rng, BODIES["quadruped"]), _posture_phrase(upright, None, 0.0, rng), v, 0.0, rng
+        _pick(rng, BODIES["quadruped"]),
+        _posture_phrase(upright, None, 0.0, rng),
+        v,
+        LEG_LENGTH["quadruped"],
+        0.0,
+        rng,
     )
 
 
@@ -198,93 +266,6 @@ def _kitchen(s: np.ndarray, rng: np.random.Generator) -> str:
             "a kitchen robot moving without touching anything",
         ),
     )
-
-
-_CRAFTER_ITEMS = (
-    "health",
-    "food",
-    "drink",
-    "energy",
-    "sapling",
-    "wood",
-    "stone",
-    "coal",
-    "iron",
-    "diamond",
-    "wood_pickaxe",
-    "stone_pickaxe",
-    "iron_pickaxe",
-    "wood_sword",
-    "stone_sword",
-    "iron_sword",
-)
-_CRAFTER_GAINS: dict[str, Sequence[str]] = {
-    "food": ("the player eats", "eating food", "the player finds something to eat"),
-    "drink": (
-        "the player drinks from the water",
-        "drinking at a lake",
-        "the player quenches thirst",
-    ),
-    "sapling": (
-        "the player picks up a sapling",
-        "gathering a sapling from the grass",
-        "collecting a young plant",
-    ),
-    "wood": (
-        "the player chops a tree and gets wood",
-        "cutting wood from a tree",
-        "collecting logs",
-    ),
-    "stone": ("the player mines stone", "digging stone", "collecting rock"),
-    "coal": ("the player mines coal", "collecting coal", "digging out coal"),
-    "iron": ("the player mines iron", "collecting iron ore", "digging iron"),
-    "wood_pickaxe": (
-        "the player crafts a wooden pickaxe",
-        "making a pickaxe at a table",
-        "crafting a tool",
-    ),
-    "wood_sword": (
-        "the player crafts a wooden sword",
-        "making a sword at a table",
-        "crafting a weapon",
-    ),
-}
-_CRAFTER_LOSSES: dict[str, Sequence[str]] = {
-    "wood": ("the player builds something from wood", "placing a wooden object", "using up wood"),
-    "health": ("the player gets hurt", "the player takes damage", "losing health"),
-    "sapling": ("the player plants a sapling", "placing a plant", "planting a tree"),
-    "stone": ("the player places a stone block", "building with stone", "using up stone"),
-}
-
-
-def _crafter(s: np.ndarray, rng: np.random.Generator) -> str:
-    n = len(_CRAFTER_ITEMS)
-    change = s[-1, :n] - s[0, :n]
-    events = []
-    for i, item in enumerate(_CRAFTER_ITEMS):
-        if change[i] > 0 and item in _CRAFTER_GAINS:
-            events.append(_pick(rng, _CRAFTER_GAINS[item]))
-        elif change[i] < 0 and item in _CRAFTER_LOSSES:
-            events.append(_pick(rng, _CRAFTER_LOSSES[item]))
-    moved = np.abs(s[-1, n : n + 2] - s[0, n : n + 2]).sum()
-    night = float(s[:, n + 4].mean()) < 0.3
-    sleeping = float(s[:, n + 5].mean()) > 0.5
-    if sleeping:
-        events.append(
-            _pick(rng, ("the player sleeps", "sleeping on the ground", "the player rests"))
-        )
-    if not events:
-        events.append(
-            _pick(
-                rng, ("the player walks around", "exploring the world", "wandering the grassland")
-            )
-            if moved > 1
-            else _pick(rng, ("the player stands still", "the player waits", "idling in place"))
-        )
-    text = " and ".join(events)
-    if night:
-        text += _pick(rng, (" at night", " in the dark", " after sunset"))
-    return _pick(rng, ("{}", "in a blocky 2D world, {}", "top-down game: {}")).format(text)
 
 
 REACH_REGION = 0.35  # |coordinate| beyond which the point is at that side of the arena
@@ -379,7 +360,7 @@ CAPTIONERS: dict[str, Callable[[np.ndarray, np.random.Generator], str]] = {
     "stickman": _planar("stickman", 13, 1.15),
     "quadruped": _quadruped,
     "kitchen": _kitchen,
-    "crafter": _crafter,
+    "crafter": caption_crafter,
     "reach": _reach,
 }
 
