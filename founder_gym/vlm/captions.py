@@ -3,8 +3,9 @@
 Captions describe what a clip shows in generic words, with paraphrase variety; they never
 copy the evaluation prompts of the task table. ``caption_clip(domain, states, rng)`` reads
 the clip's stored ``state`` rows (the layout each env documents) and composes: the body,
-its posture, height, speed and direction, rotation (locomotion); which object moved and how
-(kitchen); what the player did (Crafter, from inventory changes); where the point is (reach).
+its posture, height, gait (by the Froude number) and direction, rotation (locomotion);
+which object moved and how (kitchen); what the player did (Crafter, from its achievement
+counters: :mod:`founder_gym.vlm.captions_crafter`); where the point is (reach).
 """
 
 from __future__ import annotations
@@ -35,8 +36,9 @@ UPRIGHT = 0.8
 INVERTED = -0.5
 NOSE_UP = -1.0  # cheetah body pitch (rooty) when rearing up on its back legs
 NOSE_DOWN = 1.0
-# A cheetah stands on one end when one foot is well up and the other on the floor (the
-# cheetah-stand task's terms, halfway into their margins).
+# A cheetah stands on one end when one foot is well up and the other on the floor: the
+# cheetah-stand task's bounds (founder_gym.envs.dmc_tasks: high foot >= 1.0 m, margin 0.5;
+# low foot <= 0.15 m, margin 0.225), each halfway into its margin.
 CHEETAH_HIGH_FOOT = 0.75
 CHEETAH_LOW_FOOT = 0.26
 KITCHEN_MOVED = 0.02
