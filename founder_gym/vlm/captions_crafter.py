@@ -152,11 +152,9 @@ def _crafter_events(s: np.ndarray, rng: np.random.Generator) -> list[str]:
     n = len(_CRAFTER_ITEMS)
     change = s[-1, :n] - s[0, :n]
     first = n + _CRAFTER_EXTRAS
-    if s.shape[1] >= first + len(_CRAFTER_ACHIEVEMENTS):
-        done = (
-            s[-1, first : first + len(_CRAFTER_ACHIEVEMENTS)]
-            - s[0, first:][: len(_CRAFTER_ACHIEVEMENTS)]
-        )
+    last = first + len(_CRAFTER_ACHIEVEMENTS)
+    if s.shape[1] >= last:
+        done = s[-1, first:last] - s[0, first:last]
         events = [
             pick(rng, _CRAFTER_DEEDS[name])
             for name, d in zip(_CRAFTER_ACHIEVEMENTS, done, strict=True)
