@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Callable, Sequence
+from typing import Any
 
-import mujoco
 import numpy as np
 
 from founder_gym.vlm.captions_crafter import caption_crafter
@@ -118,19 +118,23 @@ def _locomotion(
 
 
 @functools.lru_cache(maxsize=1)
-def _cheetah_model() -> mujoco.MjModel:
+def _cheetah_kinematics() -> tuple[Any, Any, list[int]]:
+    """dm_control's cheetah model, one ``MjData`` for it and the feet's body ids, loaded
+    on the first cheetah caption (other domains never import MuJoCo here)."""
+    import mujoco
     from dm_control.suite import cheetah
 
-    return mujoco.MjModel.from_xml_string(*cheetah.get_model_and_assets())
+    model = mujoco.MjModel.from_xml_string(*cheetah.get_model_and_assets())
+    return model, mujoco.MjData(model), [model.body("bfoot").id, model.body("ffoot").id]
 
 
 def cheetah_feet_heights(s: np.ndarray) -> np.ndarray:
     """Heights ``(F, 2)`` of the back and front foot (``bfoot``, ``ffoot`` bodies, as the
     stand task measures them) from cheetah states ``(F, D)`` whose first 8 columns are
     ``qpos[1:]``, by forward kinematics of dm_control's cheetah model."""
-    model = _cheetah_model()
-    data = mujoco.MjData(model)
-    feet = [model.body("bfoot").id, model.body("ffoot").id]
+    import mujoco
+
+    model, data, feet = _cheetah_kinematics()
     out = np.empty((len(s), 2))
     for i, row in enumerate(s):
         data.qpos[0] = 0.0  # rootx: the horizontal position does not change heights
