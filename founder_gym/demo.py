@@ -1,12 +1,17 @@
-"""``make demo``: the whole pipeline on the embedded defaults, about 30 minutes on 2 cores.
+"""``make demo``: the whole pipeline on the embedded defaults, within 40 minutes on 2 cores.
 
-1. collect a small reward-free cheetah dataset (random, RND exploration, SAC training runs);
-2. pretrain FOUNDER's stages: world model, encoding, mini-VLM clip embeddings, aligner,
-   mapping function, temporal-distance predictor;
-3. learn "standing on the floor like a human" and "running like a quadruped" in imagination;
-4. train the offline TD3 baseline (VLM rewards) for one of them;
-5. evaluate FOUNDER, TD3 and a random policy with the tasks' ground-truth rewards, print the
-   comparison table and write the run's report.
+1. collect a small reward-free cheetah dataset with the shipped experts (random, RND
+   exploration, the experts' early, middle and final policies);
+2. FOUNDER's shared pretraining: by default the shipped cheetah bundle
+   (``founder_gym/pretrained/cheetah-small``: world model, mapping, distance and aligner
+   trained on ``cpu-small-cheetah-v0``, see its ``pretraining.json``) is installed and only
+   the dataset's encodings and clip embeddings are computed; ``from_scratch`` trains every
+   stage on the demo's dataset instead (its world model alone about 25 minutes on 2 cores);
+3. learn "standing on the floor like a human" and "running like a quadruped" in imagination,
+   and the universal policy;
+4. train the offline TD3 baseline (VLM rewards) on the same tasks;
+5. evaluate FOUNDER, the universal policy, TD3 and a random policy with the tasks'
+   ground-truth rewards, print the comparison table and write the run's report.
 
 Every stage shows progress and is skipped when its output exists, so a second run reuses
 what the first finished (and a stopped run continues where it stopped).
@@ -25,18 +30,16 @@ from rich.table import Table
 
 from founder_gym.data.recipes import Part
 
-DEMO_STAGE_STEPS = {
-    "wm": 250,
-    "aligner": 500,
-    "mapping": 1000,
-    "distance": 500,
-    "behavior": 300,
-    "universal": 300,
-}
+# The shipped cheetah pretraining (``founder-gym pretrain export`` of the run that made
+# results/issue16: ``wm=1000 mapping=1500 distance=1000`` on cpu-small-cheetah-v0).
+SHIPPED_PRETRAINING = Path(__file__).parent / "pretrained" / "cheetah-small"
+# Behaviour budgets; the pretraining budgets are the bundle's (or, from scratch, these).
+DEMO_STAGE_STEPS = {"behavior": 600, "universal": 1200}
+FROM_SCRATCH_STAGE_STEPS = {"wm": 1000, "mapping": 1500, "distance": 1000}
 # Prompts in no task table's wording, answered zero-shot by the universal policy: (prompt,
 # the task whose ground-truth reward scores it).
 DEMO_UNIVERSAL_PROMPTS: tuple[tuple[str, str], ...] = (
-    ("a cheetah rearing up on its hind legs", "cheetah-stand"),
+    ("a cheetah sprinting forward as fast as it can", "cheetah-run"),
 )
 DEMO_PARTS = (
     Part("random", "cheetah-stand", 3000),
@@ -48,17 +51,20 @@ DEMO_PARTS = (
 
 @dataclass(frozen=True)
 class DemoConfig:
-    """Settings of the demo job (the defaults are the ~30-minute CPU demo).
+    """Settings of the demo job (the defaults are the 40-minute CPU demo).
 
     Attributes:
         out_dir: dataset, FOUNDER run, agents, results and report all go under it.
         domain: the domain of every task.
         parts: what the dataset holds (policy, task, transitions).
         tasks: the tasks FOUNDER learns from their paper prompts (and is evaluated on).
-        td3_task: the task the TD3 baseline learns.
+        td3_tasks: the tasks the TD3 baseline learns (one agent each).
         preset: FOUNDER's preset (network sizes); ``stage_steps`` sets the budgets.
-        stage_steps: gradient steps per FOUNDER stage.
-        td3_preset, td3_steps: the TD3 baseline's preset and gradient steps.
+        stage_steps: gradient steps per FOUNDER stage (a bundle's stages keep its steps).
+        pretrained: a pretraining bundle (:mod:`founder_gym.agents.pretrained`) installed
+            instead of training the world model, mapping, distance and aligner; None: train
+            them (``founder-gym demo --from-scratch``).
+        td3_preset, td3_steps: the TD3 baseline's preset and gradient steps per task.
         universal_prompts: (prompt, task) pairs the universal policy (trained on the same
             pretraining, ``stage_steps["universal"]`` steps) answers zero-shot, scored with
             the task's ground-truth reward; it is also evaluated on each task's own prompt.
@@ -74,11 +80,12 @@ class DemoConfig:
     domain: str = "cheetah"
     parts: tuple[Part, ...] = DEMO_PARTS
     tasks: tuple[str, ...] = ("cheetah-stand", "cheetah-run")
-    td3_task: str = "cheetah-run"
+    td3_tasks: tuple[str, ...] = ("cheetah-stand", "cheetah-run")
     preset: str = "small"
     stage_steps: dict[str, int] = field(default_factory=lambda: dict(DEMO_STAGE_STEPS))
+    pretrained: Path | None = SHIPPED_PRETRAINING
     td3_preset: str = "small"
-    td3_steps: int = 300  # about 1.9 s per step on 2 cores (batch 256, DrQ encoder)
+    td3_steps: int = 200  # about 1.9 s per step on 2 cores (batch 256, DrQ encoder)
     universal_prompts: tuple[tuple[str, str], ...] = DEMO_UNIVERSAL_PROMPTS
     episodes: int = 3
     seed: int = 0
@@ -96,8 +103,17 @@ class DemoConfig:
                     f"universal prompt {prompt!r} must be text scored on a {self.domain} task, "
                     f"got task {task!r}"
                 )
-        if self.td3_task not in self.tasks:
-            raise ValueError(f"td3_task {self.td3_task!r} is not one of the tasks {self.tasks}")
+        extra = [t for t in self.td3_tasks if t not in self.tasks]
+        if extra:
+            raise ValueError(f"td3_tasks {extra} are not among the tasks {self.tasks}")
+        if (
+            self.pretrained is not None
+            and not (Path(self.pretrained) / "pretraining.json").is_file()
+        ):
+            raise FileNotFoundError(
+                f"no pretraining bundle at {self.pretrained} (pretraining.json is missing); "
+                "run with from scratch (--from-scratch) or give another bundle"
+            )
         if self.episodes < 1 or self.td3_steps < 1:
             raise ValueError(
                 f"episodes and td3_steps must be >= 1, got {self.episodes}, {self.td3_steps}"
@@ -125,23 +141,39 @@ def _dataset(config: DemoConfig, console: Console) -> Any:
     return OfflineDataset(root)
 
 
-def _founder_agents(config: DemoConfig, data: Any, console: Console) -> dict[str, Path]:
-    from founder_gym.agents import Founder
-    from founder_gym.tasks import get_task
+def _stage_steps(config: DemoConfig) -> dict[str, int]:
+    """The budgets: ``config.stage_steps`` over the from-scratch pretraining budgets."""
+    scratch = FROM_SCRATCH_STAGE_STEPS if config.pretrained is None else {}
+    return {**scratch, **config.stage_steps}
 
-    out = Path(config.out_dir)
-    agents = {}
-    agent = Founder(
+
+def _founder(config: DemoConfig) -> Any:
+    from founder_gym.agents import Founder
+
+    return Founder(
         config.domain,
         vlm=config.vlm,
         vlm_kwargs=config.vlm_kwargs,
         preset=config.preset,
-        run_dir=out / "founder",
+        run_dir=Path(config.out_dir) / "founder",
         seed=config.seed,
-        stage_steps=config.stage_steps,
+        stage_steps=_stage_steps(config),
     )
-    console.print(f"[2/6] FOUNDER pretraining in {agent.run} ({config.stage_steps})")
-    agent.pretrain(data)
+
+
+def _founder_agents(config: DemoConfig, data: Any, console: Console) -> dict[str, Path]:
+    from founder_gym.tasks import get_task
+
+    out = Path(config.out_dir)
+    agents = {}
+    agent = _founder(config)
+    source = (
+        f"the bundle {config.pretrained} installed"
+        if config.pretrained is not None
+        else f"from scratch, {_stage_steps(config)}"
+    )
+    console.print(f"[2/6] FOUNDER pretraining in {agent.run} ({source})")
+    agent.pretrain(data, config.pretrained)
     for task in config.tasks:
         path = out / "agents" / f"founder-{task}"
         if not (path / "agent.json").is_file():
@@ -154,25 +186,15 @@ def _founder_agents(config: DemoConfig, data: Any, console: Console) -> dict[str
 
 
 def _universal_agent(config: DemoConfig, data: Any, console: Console) -> Path | None:
-    from founder_gym.agents import Founder
-
     if not config.universal_prompts:
         return None
     path = Path(config.out_dir) / "agents" / "founder-universal"
     if (path / "agent.json").is_file():
         console.print(f"[4/6] universal policy: reusing {path}")
         return path
-    agent = Founder(
-        config.domain,
-        vlm=config.vlm,
-        vlm_kwargs=config.vlm_kwargs,
-        preset=config.preset,
-        run_dir=Path(config.out_dir) / "founder",
-        seed=config.seed,
-        stage_steps=config.stage_steps,
-    )
+    agent = _founder(config)
     console.print("[4/6] the universal policy (goals from the dataset, any prompt at rollout)")
-    agent.pretrain(data).learn_universal()
+    agent.pretrain(data, config.pretrained).learn_universal()
     return agent.save(path)
 
 
@@ -205,31 +227,34 @@ def _universal_prompts(config: DemoConfig, path: Path) -> list[list[str]]:
     return rows
 
 
-def _td3_agent(config: DemoConfig, data: Any, console: Console) -> Path:
-
+def _td3_agents(config: DemoConfig, data: Any, console: Console) -> dict[str, Path]:
     from founder_gym.baselines.td3 import OfflineTD3, preset
     from founder_gym.tasks import get_task
 
-    path = Path(config.out_dir) / "agents" / f"td3-{config.td3_task}"
-    if (path / "td3.json").is_file():
-        console.print(f"[5/6] TD3: reusing {path}")
-        return path
-    prompt = get_task(config.td3_task).prompt
-    console.print(f"[5/6] offline TD3 with VLM rewards for {prompt!r}")
-    td3 = OfflineTD3(
-        config.domain,
-        vlm=config.vlm,
-        vlm_kwargs=config.vlm_kwargs,
-        config=preset(config.td3_preset, steps=config.td3_steps, seed=config.seed),
-    )
-    td3.learn(data, prompt, log_dir=path / "tb")
-    return td3.save(path)
+    agents = {}
+    for task in config.td3_tasks:
+        path = Path(config.out_dir) / "agents" / f"td3-{task}"
+        agents[task] = path
+        if (path / "td3.json").is_file():
+            console.print(f"[5/6] TD3: reusing {path}")
+            continue
+        prompt = get_task(task).prompt
+        console.print(f"[5/6] offline TD3 with VLM rewards for {prompt!r}")
+        td3 = OfflineTD3(
+            config.domain,
+            vlm=config.vlm,
+            vlm_kwargs=config.vlm_kwargs,
+            config=preset(config.td3_preset, steps=config.td3_steps, seed=config.seed),
+        )
+        td3.learn(data, prompt, log_dir=path / "tb")
+        td3.save(path)
+    return agents
 
 
 def _evaluate_all(
     config: DemoConfig,
     founder: dict[str, Path],
-    td3: Path,
+    td3: dict[str, Path],
     universal: Path | None,
     console: Console,
 ) -> list[Path]:
@@ -240,7 +265,7 @@ def _evaluate_all(
 
     out = Path(config.out_dir)
     jobs: list[tuple[Path, str]] = [(founder[t], t) for t in config.tasks]
-    jobs.append((td3, config.td3_task))
+    jobs += [(path, task) for task, path in td3.items()]
     if universal is not None:
         jobs += [(universal, t) for t in config.tasks]
     randoms = []
@@ -264,7 +289,7 @@ def _evaluate_all(
             video_dir=path / "videos",
         )
         write_evaluation(path, result, config.seed)
-    return [*founder.values(), td3, *([universal] if universal else []), *randoms]
+    return [*founder.values(), *td3.values(), *([universal] if universal else []), *randoms]
 
 
 def _table(result: dict[str, Any]) -> Table:
@@ -293,7 +318,7 @@ def run_demo(config: DemoConfig | None = None, console: Console | None = None) -
     data = _dataset(config, console)
     founder = _founder_agents(config, data, console)
     universal = _universal_agent(config, data, console)
-    td3 = _td3_agent(config, data, console)
+    td3 = _td3_agents(config, data, console)
     agents = _evaluate_all(config, founder, td3, universal, console)
     result = comparison(agents, [t.removesuffix("-v0") for t in config.tasks])
     results = Path(config.out_dir) / "results"

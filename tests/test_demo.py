@@ -2,6 +2,7 @@
 
 import json
 
+import pytest
 from rich.console import Console
 
 from founder_gym.data.recipes import Part
@@ -23,9 +24,10 @@ def test_demo_runs_every_stage_and_reuses_them(tmp_path):
         domain="reach",
         parts=(Part("random", "reach-center", 1500),),
         tasks=("reach-top-left", "reach-bottom-right"),
-        td3_task="reach-top-left",
+        td3_tasks=("reach-top-left",),
         preset="tiny",
         stage_steps=TINY_STEPS,
+        pretrained=None,
         td3_preset="tiny",
         td3_steps=10,
         episodes=2,
@@ -55,3 +57,11 @@ def test_demo_runs_every_stage_and_reuses_them(tmp_path):
     text = again.export_text()
     assert "reusing" in text and "universal policy: reusing" in text
     assert (tmp_path / "founder" / "wm" / "checkpoint" / "state.json").read_text() == wm_state
+
+
+def test_demo_config_names_a_missing_bundle_and_a_td3_task_it_does_not_learn(tmp_path):
+    with pytest.raises(FileNotFoundError, match=r"no pretraining bundle at .*--from-scratch"):
+        DemoConfig(out_dir=tmp_path, pretrained=tmp_path / "nowhere")
+    with pytest.raises(ValueError, match=r"td3_tasks \['cheetah-flip'\]"):
+        DemoConfig(out_dir=tmp_path, td3_tasks=("cheetah-flip",))
+    assert (DemoConfig().pretrained / "pretraining.json").is_file()  # the shipped bundle

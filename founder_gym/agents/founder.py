@@ -160,13 +160,16 @@ class Founder:
         behavior = for_domain(config.behavior, self.domain)
         return with_stage_steps(replace(config, behavior=behavior), self.stage_steps)
 
-    def pretrain(self, dataset: str | Path | OfflineDataset) -> Founder:
-        """Run the pretraining stages that are not done yet (resuming partial ones).
+    def pretrain(
+        self, dataset: str | Path | OfflineDataset, pretrained: str | Path | None = None
+    ) -> Founder:
+        """Run the pretraining stages that are not done yet (resuming partial ones), after
+        installing the bundle ``pretrained`` (:mod:`~founder_gym.agents.pretrained`) if given.
 
         Raises:
-            DatasetError: a dataset of another domain, or another dataset than the one the
-                run directory was pretrained on.
+            DatasetError: a dataset of another domain or than the run's (or the bundle's kind).
         """
+        from founder_gym.agents.pretrained import install_pretraining
         from founder_gym.methods.base import PretrainContext
 
         data = dataset if isinstance(dataset, OfflineDataset) else OfflineDataset(dataset)
@@ -174,6 +177,9 @@ class Founder:
             raise DatasetError(
                 f"{data.root}: dataset of domain {data.domain!r}, the agent's is {self.domain!r}"
             )
+        if pretrained is not None:  # its stages are final: their steps become the budgets
+            args = (self.run, data, self.vlm.identity, self.preset, self.stage_steps)
+            self.stage_steps = install_pretraining(pretrained, *args)
         config = self.config(data.image_size)
         self.run.mkdir(parents=True, exist_ok=True)
         self._write_meta(data)

@@ -53,6 +53,12 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         help="gradient-step budgets replacing the preset's, e.g. wm=1000 mapping=3000 "
         "(stages: wm, mapping, distance, behavior, aligner, universal)",
     )
+    p.add_argument(
+        "--pretrained",
+        metavar="BUNDLE",
+        help="install this pretraining bundle (`pretrain export`) into the run first: its world "
+        "model, mapping, distance and aligner are used as trained",
+    )
     p.add_argument("--out", required=True, help="where the agent is saved")
     add_vlm_arguments(p)
     p.set_defaults(func=_learn)
@@ -64,6 +70,32 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--nearest", type=int, default=6, help="dataset frames nearest by D")
     add_vlm_arguments(g)
     g.set_defaults(func=_ground)
+
+
+def add_pretrain_commands(pretrain: argparse._SubParsersAction) -> None:
+    """Register ``pretrain export`` (a run's shared pretraining as a bundle)."""
+    q = pretrain.add_parser(
+        "export", help="write a run's world model, mapping, distance and aligner as a bundle"
+    )
+    q.add_argument("run", help="a FOUNDER run directory")
+    q.add_argument("--out", required=True, help="the bundle folder (replaced if it exists)")
+    q.add_argument("--vlm-identity", help="whose mapping and aligner (default: the run's VLM)")
+    q.add_argument(
+        "--dtype",
+        default="float16",
+        choices=("float16", "bfloat16", "float32"),
+        help="storage type of the weights (default float16: half the size)",
+    )
+    q.add_argument("--note", default="", help="how the run was made (kept in the manifest)")
+    q.set_defaults(func=_export)
+
+
+def _export(args: argparse.Namespace, console: Console) -> int:
+    from founder_gym.agents.pretrained import export_pretraining
+
+    path = export_pretraining(args.run, args.out, args.vlm_identity, args.dtype, args.note)
+    console.print(f"wrote the pretraining bundle {path.parent}")
+    return 0
 
 
 def parse_stage_steps(items: list[str]) -> dict[str, int]:
@@ -102,10 +134,10 @@ def _learn(args: argparse.Namespace, console: Console) -> int:
         seed=args.seed,
         stage_steps=stage_steps,
     )
+    agent.pretrain(args.dataset, args.pretrained)
     if prompt is None:
         agent.learn(args.dataset, total_steps=args.steps)
     else:
-        agent.pretrain(args.dataset)
         agent.learn_prompt(prompt, args.steps, from_universal=args.from_universal)
     console.print(f"saved the {agent.kind} agent to {agent.save(args.out)}")
     return 0

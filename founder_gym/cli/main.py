@@ -9,7 +9,7 @@ Subcommands:
     expert       train, evaluate, export or list the privileged experts
     embed        cache the VLM clip embeddings of every dataset step
     vlm          train or evaluate the mini VLM, or train a text-to-video aligner
-    pretrain     pretrain the world model (wm), mapping or distance predictor
+    pretrain     pretrain the world model (wm), mapping or distance predictor; export a bundle
     encode       store a world model's posterior states of a dataset
     learn        learn a FOUNDER (or baseline) policy for a text or video prompt, or the
                  universal policy for every prompt (--universal)
@@ -81,7 +81,8 @@ def _cmd_tasks(args: argparse.Namespace, console: Console) -> int:
 def _cmd_demo(args: argparse.Namespace, console: Console) -> int:
     from founder_gym.demo import DemoConfig, run_demo
 
-    run_demo(DemoConfig(out_dir=Path(args.out), seed=args.seed), console)
+    pretrained = {"pretrained": None} if args.from_scratch else {}
+    run_demo(DemoConfig(out_dir=Path(args.out), seed=args.seed, **pretrained), console)
     return 0
 
 
@@ -96,9 +97,15 @@ def _add_main_commands(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("tasks", help="print the task table")
     p.set_defaults(func=_cmd_tasks)
 
-    p = sub.add_parser("demo", help="run the end-to-end pipeline demo (~30 min on 2 cores)")
+    p = sub.add_parser("demo", help="run the end-to-end pipeline demo (~40 min on 2 cores)")
     p.add_argument("--out", default="runs/demo", help="output directory (default: runs/demo)")
     p.add_argument("--seed", type=int, default=0, help="seed of every stage (default: 0)")
+    p.add_argument(
+        "--from-scratch",
+        action="store_true",
+        help="train the world model, mapping, distance and aligner on the demo's dataset "
+        "instead of installing the shipped cheetah bundle (the world model alone: ~25 min)",
+    )
     p.set_defaults(func=_cmd_demo)
 
     p = sub.add_parser("tour", help="a random policy on every task (GIF grid, returns)")
@@ -121,6 +128,7 @@ def build_parser() -> argparse.ArgumentParser:
     worldmodel.add_commands(sub, pretrain_sub)
     grounding.add_commands(sub, pretrain_sub)
     agents.add_commands(sub)
+    agents.add_pretrain_commands(pretrain_sub)
     baselines.add_commands(sub)
     evaluation.add_commands(sub)
     reward_eval.add_commands(sub)

@@ -84,6 +84,13 @@ def load_training_state(
     """Restore weights, optimiser and RNG state; returns ``state.json``."""
     state = read_state(run)
     ckpt = run / CHECKPOINT_DIR
+    if not (ckpt / OPTIMIZER_FILE).exists():
+        source = state.get("installed_from")
+        origin = f" (installed from the bundle {source})" if source else ""
+        raise CheckpointError(
+            f"{run}: the checkpoint at step {state.get('step')} has no optimiser state{origin}, "
+            "so it cannot be trained further; train this stage in another run directory"
+        )
     load_weights(model, ckpt / WEIGHTS_FILE)
     optimizer.load_state_dict(torch.load(ckpt / OPTIMIZER_FILE, weights_only=True))
     rng = torch.load(ckpt / RNG_FILE, weights_only=True)
