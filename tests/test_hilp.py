@@ -84,6 +84,12 @@ def test_the_pretraining_is_reused_resumed_and_guarded(hilp_run, tmp_path):
     assert other.meta["steps"] == agent.meta["steps"]
     assert not torch.allclose(other.z, agent.z)  # another prompt, another latent
     np.testing.assert_allclose(other.z.norm().item(), np.sqrt(PRESETS["tiny"].latent_dim), 1e-5)
+    # another seed reuses the pretraining too (its seed draws the latent's samples)
+    seeded = HILP("reach", vlm=vlm, config=preset("tiny", seed=1), pretrain_dir=run, progress=False)
+    seeded.learn(data, HIDDEN[1])
+    assert weights.stat().st_mtime_ns == stamp
+    assert json.loads((run / "config.json").read_text())["config"]["seed"] == 0
+    assert seeded.config.seed == 1 and not torch.equal(seeded.z, agent.z)
 
     # a larger budget resumes from the checkpoint in a copy of the folder
     import shutil

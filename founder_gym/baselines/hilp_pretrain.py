@@ -25,7 +25,7 @@ A pretraining lives in its own folder, reused by every prompt of the dataset::
 from __future__ import annotations
 
 import hashlib
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Any
 
@@ -54,6 +54,9 @@ RUNS_ROOT = Path("runs") / "hilp"
 # Fields that may change between a pretraining and its resumption (they do not change what
 # is trained): the step budget, the checkpoint and log cadence, inference and precision.
 RESUMABLE_FIELDS = ("steps", "checkpoint_every", "log_every", "inference_samples", "precision")
+# An agent of another seed reuses the pretraining (as FOUNDER's agents share theirs): its seed
+# seeds its task-latent inference, and the pretraining keeps the seed it was started with.
+SHARED_FIELDS = ("seed",)
 
 
 def dataset_digest(data: OfflineDataset) -> str:
@@ -173,8 +176,9 @@ def update(
     return logs
 
 
-def _check_run(run: Path, payload: dict[str, Any], config: HILPConfig) -> None:
-    """Refuse a pretraining folder written for another dataset or another HILP."""
+def _check_run(run: Path, payload: dict[str, Any], config: HILPConfig) -> HILPConfig:
+    """Refuse a pretraining folder written for another dataset or another HILP; returns its
+    config."""
     stored = read_run_config(run, "HILP pretraining")
     if stored.get("dataset_digest") != payload["dataset_digest"]:
         raise DatasetError(
@@ -183,11 +187,12 @@ def _check_run(run: Path, payload: dict[str, Any], config: HILPConfig) -> None:
         )
     old = config_from_dict(HILPConfig, stored.get("config"), run / "config.json")
     for field, value in asdict(config).items():
-        if field not in RESUMABLE_FIELDS and asdict(old)[field] != value:
+        if field not in RESUMABLE_FIELDS + SHARED_FIELDS and asdict(old)[field] != value:
             raise CheckpointError(
                 f"{run}: pretrained with HILPConfig.{field}={asdict(old)[field]!r}, now "
                 f"{value!r}; pass another --pretrain-dir"
             )
+    return old
 
 
 def pretrain(
@@ -218,12 +223,16 @@ def pretrain(
         "action_dim": data.action_dim,
         "config": asdict(config),
     }
+    started = (run / CHECKPOINT_DIR).exists()
+    if started:  # the pretraining keeps its own seed (SHARED_FIELDS)
+        old = _check_run(run, payload, config)
+        config = replace(config, **{f: getattr(old, f) for f in SHARED_FIELDS})
+        payload["config"] = asdict(config)
     torch.manual_seed(config.seed)
     nets = HILPNetworks(config, data.image_size, data.action_dim)
     optimizer = nets.optimizer(config)
     done = 0
-    if (run / CHECKPOINT_DIR).exists():
-        _check_run(run, payload, config)
+    if started:
         done = int(load_training_state(run, nets, optimizer)["step"])
     write_run_config(run, payload)
     if done >= steps:
