@@ -4,7 +4,8 @@
 # REWARDS picks the model-based methods (temporal_distance = FOUNDER, cosine = w/o TempD,
 # wm_clip, genrl, genrl_tempd, genrl_founder_wm); TD3_STEPS, HILP_STEPS and IQL_STEPS > 0
 # add offline TD3, HILP (one pretraining for every task) and IQL with VLM rewards; with
-# REWARD_EVAL=1 the run's policies of each task are scored as the paper's Table 3.
+# REWARD_EVAL=1 the run's policies of each task are scored as the paper's Table 3 by every
+# method's reward (experiments/pretrain_methods.py trains the stages a method adds).
 #
 # Every stage is resumable and skipped when done, so rerunning the script continues where
 # a stopped run left off. The first agent of each reward runs alone (the first trains the
@@ -14,8 +15,9 @@
 #   bash experiments/cheetah_small.sh            # defaults below
 #   STEPS="wm=2000 behavior=2000" SEEDS="0 1 2" bash experiments/cheetah_small.sh
 #   REWARDS="wm_clip genrl" TD3_STEPS=300 bash experiments/cheetah_small.sh   # baselines
-#   REWARDS="genrl genrl_founder_wm" HILP_STEPS=20000 IQL_STEPS=20000 REWARD_EVAL=1 \
-#     bash experiments/cheetah_small.sh          # issue 18: GenRL's own world model vs FOUNDER's
+#   REWARDS="genrl genrl_founder_wm temporal_distance" STEPS="wm=1000 mapping=1500 \
+#     distance=1000 behavior=600" HILP_STEPS=1000 IQL_STEPS=10000 REWARD_EVAL=1 \
+#     RESULTS=results/issue18/cheetah_small bash experiments/cheetah_small.sh   # issue 18
 set -euo pipefail
 FG=${FG:-.venv/bin/founder-gym}
 DATA=${DATA:-runs/datasets/cpu-small-cheetah-v0}
@@ -101,8 +103,13 @@ done
 "$FG" compare "$AGENTS"/*/ --tasks $TASKS --out "${RESULTS:-runs/results/cheetah-small}"
 "$FG" report "$RUN" --agents "$AGENTS"/*/
 if [ "$REWARD_EVAL" = 1 ]; then  # Table 3: every policy of the task's prompt, every reward
+  # every method's own stages first (reverse map, connectors, stochastic distance), so that
+  # no method's reward is skipped
+  # shellcheck disable=SC2086
+  "${PY:-.venv/bin/python}" experiments/pretrain_methods.py "$RUN" "$DATA" --stage-steps $STEPS
   for task in $TASKS; do
     "$FG" reward-eval "$RUN" --task "$task" --episodes "$EPISODES"
+    [ -z "${RESULTS:-}" ] || cp "$RUN/reward_eval/$task.json" "$RUN/reward_eval/$task.md" "$RESULTS/"
   done
 fi
 echo "wall time: $(( $(date +%s) - start )) s"
