@@ -85,7 +85,7 @@ class DemoConfig:
     stage_steps: dict[str, int] = field(default_factory=lambda: dict(DEMO_STAGE_STEPS))
     pretrained: Path | None = SHIPPED_PRETRAINING
     td3_preset: str = "small"
-    td3_steps: int = 200  # about 1.9 s per step on 2 cores (batch 256, DrQ encoder)
+    td3_steps: int = 200  # about 1.1 s per step on 2 cores (batch 256, DrQ encoder)
     universal_prompts: tuple[tuple[str, str], ...] = DEMO_UNIVERSAL_PROMPTS
     episodes: int = 3
     seed: int = 0
@@ -106,13 +106,12 @@ class DemoConfig:
         extra = [t for t in self.td3_tasks if t not in self.tasks]
         if extra:
             raise ValueError(f"td3_tasks {extra} are not among the tasks {self.tasks}")
-        if (
-            self.pretrained is not None
-            and not (Path(self.pretrained) / "pretraining.json").is_file()
-        ):
+        from founder_gym.agents.pretrained import BUNDLE_FILE
+
+        if self.pretrained is not None and not (Path(self.pretrained) / BUNDLE_FILE).is_file():
             raise FileNotFoundError(
-                f"no pretraining bundle at {self.pretrained} (pretraining.json is missing); "
-                "run with from scratch (--from-scratch) or give another bundle"
+                f"no pretraining bundle at {self.pretrained} ({BUNDLE_FILE} is missing); "
+                "train from scratch (--from-scratch) or give another bundle"
             )
         if self.episodes < 1 or self.td3_steps < 1:
             raise ValueError(
