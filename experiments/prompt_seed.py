@@ -18,11 +18,24 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from dataclasses import fields, replace
 
 from founder_gym.agents import Founder
+from founder_gym.agents.stages import preset as stage_preset
+from founder_gym.behavior.config import BehaviorConfig
 from founder_gym.cli.agents import parse_stage_steps
 from founder_gym.eval.evaluate import evaluate
 from founder_gym.tasks import get_task
+
+
+def behavior_fields(items: list[str]) -> dict[str, float | bool]:
+    """``FIELD=VALUE`` pairs as BehaviorConfig values (floats; ``0``/``1`` for flags)."""
+    flags = {f.name for f in fields(BehaviorConfig) if "bool" in str(f.type)}
+    out: dict[str, float | bool] = {}
+    for item in items:
+        name, _, value = item.partition("=")
+        out[name] = bool(int(value)) if name in flags else float(value)
+    return out
 
 
 def main() -> None:
@@ -35,16 +48,28 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0, help="behaviour seed")
     parser.add_argument("--steps", type=int, default=600, help="behaviour steps")
     parser.add_argument("--episodes", type=int, default=3, help="env seeds 0 .. episodes-1")
+    parser.add_argument(
+        "--behavior",
+        nargs="+",
+        default=[],
+        metavar="FIELD=VALUE",
+        help="BehaviorConfig fields in place of the preset's (entropy=0.01 squash_entropy=0)",
+    )
     args = parser.parse_args()
     start = time.perf_counter()
     task = get_task(args.task)
     steps = {**parse_stage_steps(args.stage_steps), "behavior": args.steps}
-    agent = Founder(task.domain, run_dir=args.run, seed=args.seed, stage_steps=steps)
+    config = None
+    if args.behavior:
+        base = stage_preset("small", 64, args.seed, task.domain)
+        config = replace(base, behavior=replace(base.behavior, **behavior_fields(args.behavior)))
+    agent = Founder(task.domain, run_dir=args.run, seed=args.seed, stage_steps=steps, config=config)
     agent.pretrain(args.dataset, args.pretrained)
     agent.learn_prompt(task.prompt)
     result = evaluate(agent, task.env_id, n_episodes=args.episodes, seed=0)
     record = {
         "task": args.task,
+        "behavior": behavior_fields(args.behavior),
         "dataset": args.dataset,
         "pretrained": args.pretrained,
         "seed": args.seed,

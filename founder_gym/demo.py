@@ -29,6 +29,7 @@ from rich.console import Console
 from rich.table import Table
 
 from founder_gym.data.recipes import Part
+from founder_gym.vlm.evaluate import PARAPHRASES
 
 # The shipped cheetah pretraining (``founder-gym pretrain export`` of the run that made
 # results/issue16: ``wm=1000 mapping=1500 distance=1000`` on cpu-small-cheetah-v0).
@@ -37,10 +38,9 @@ SHIPPED_PRETRAINING = Path(__file__).parent / "pretrained" / "cheetah-small"
 DEMO_STAGE_STEPS = {"behavior": 600, "universal": 1200}
 FROM_SCRATCH_STAGE_STEPS = {"wm": 1000, "mapping": 1500, "distance": 1000}
 # Prompts in no task table's wording, answered zero-shot by the universal policy: (prompt,
-# the task whose ground-truth reward scores it).
-DEMO_UNIVERSAL_PROMPTS: tuple[tuple[str, str], ...] = (
-    ("a cheetah sprinting forward as fast as it can", "cheetah-run"),
-)
+# the task whose ground-truth reward scores it). The VLM evaluation's fixed paraphrase of
+# cheetah run (founder_gym.vlm.evaluate.PARAPHRASES), not a wording of the demo's own.
+DEMO_UNIVERSAL_PROMPTS: tuple[tuple[str, str], ...] = ((PARAPHRASES["cheetah-run"], "cheetah-run"),)
 DEMO_PARTS = (
     Part("random", "cheetah-stand", 3000),
     Part("explore", "cheetah-stand", 3000),

@@ -290,6 +290,61 @@ def test_temporal_distance_policy_reaches_the_goal(toy_run, tmp_path):
     np.testing.assert_allclose(a1, a2)
 
 
+def test_squashed_entropy_penalises_saturated_actions():
+    config = BehaviorConfig(units=16, squash_entropy=True)
+    actor = Actor(10, KINDS[False], config)
+    x = torch.zeros(4096, 10)
+    entropies = {}
+    for shift in (0.0, 4.0):  # the pre-tanh mean, the std left as it is
+        with torch.no_grad():
+            actor.net[-1].bias[:3] = shift
+        _, logp, ent = actor(x, generator=torch.Generator().manual_seed(0))
+        torch.testing.assert_close(ent, -logp)
+        entropies[shift] = float(ent.detach().mean())
+    # a mean near the bound squeezes the actions against it: far less entropy
+    assert entropies[4.0] < entropies[0.0] - 3.0, entropies
+    closed = Actor(10, KINDS[False], replace(config, squash_entropy=False))
+    closed.load_state_dict(actor.state_dict())
+    _, _, gaussian = closed(x)
+    with torch.no_grad():
+        closed.net[-1].bias[:3] = 0.0
+    torch.testing.assert_close(gaussian, closed(x)[2])  # blind to where the mean is
+
+
+def test_reset_fraction_starts_imagination_near_episode_starts(toy_run, tmp_path):
+    goal, states = _corner_goal(toy_run)
+    wm = load_world_model(toy_run)
+    seen: dict[float, list[torch.Tensor]] = {}
+
+    def recorder(fraction):
+        def row_goals(rows, generator):
+            seen.setdefault(fraction, []).append(rows.clone())
+            return goal.expand(len(rows), -1)
+
+        return row_goals
+
+    for fraction in (0.0, 0.5):
+        config = replace(
+            behavior_preset("tiny"), steps=3, batch_size=32, reset_fraction=fraction, reset_window=2
+        )
+        train_behavior(
+            tmp_path / f"policy-{fraction}",
+            wm,
+            states,
+            None,
+            cosine_reward,
+            config,
+            {"reward": "cosine"},
+            {"goal": goal},
+            progress=False,
+            row_goals=recorder(fraction),
+        )
+    early = {f: float((states.step[torch.cat(r[1:])] < 2).float().mean()) for f, r in seen.items()}
+    assert early[0.5] >= 0.5 and early[0.0] < 0.25, early
+    with pytest.raises(ValueError, match="reset_fraction"):
+        BehaviorConfig(reset_fraction=1.5)
+
+
 def test_cosine_reward_and_start_states():
     probs = torch.full((4, 2, 3), 1 / 3)
     s = start_states(torch.zeros(4, 5), probs, torch.Generator().manual_seed(0))

@@ -404,3 +404,44 @@ def test_a_shaped_target_speed_scores_run_like_walk_and_only_where_a_task_has_on
             replace(shaped, steps=600, train_move_speed=2.0),
             progress=False,
         )
+
+
+def _cheetah_on_one_foot(env, pitch: float, rootz: float) -> float:
+    """The env's stand reward with the cheetah put on one end (pitch +pi/2: nose down)."""
+    physics, task = env.unwrapped.physics, env.unwrapped._dmc.task
+    with physics.reset_context():
+        physics.named.data.qpos["rooty"] = pitch
+        physics.named.data.qpos["rootz"] = rootz
+    return float(task.get_reward(physics))
+
+
+def test_a_shaped_low_foot_scores_only_the_stand_on_that_foot(tmp_path):
+    from founder_gym.experts.train import make_state_env
+
+    env = make_state_env("cheetah-stand", seed=0)
+    env.reset(seed=0)
+    # the lower foot about 0.1 m above the floor, the other more than 1 m
+    handstand, back_stand = (np.pi / 2, -0.11), (-np.pi / 2, 0.02)
+    assert _cheetah_on_one_foot(env, *handstand) == pytest.approx(1.0)  # the task: either
+    assert _cheetah_on_one_foot(env, *back_stand) == pytest.approx(1.0)
+    env.unwrapped.set_low_foot("bfoot")
+    assert _cheetah_on_one_foot(env, *handstand) < 0.05
+    assert _cheetah_on_one_foot(env, *back_stand) == pytest.approx(1.0)
+    assert make_state_env("cheetah-stand").unwrapped._dmc.task.low_foot is None  # per env
+    with pytest.raises(ValueError, match="cheetah-run has no low foot"):
+        make_state_env("cheetah-run").unwrapped.set_low_foot("bfoot")
+    with pytest.raises(ValueError, match="low foot must be one of"):
+        env.unwrapped.set_low_foot("tail")
+    with pytest.raises(ValueError, match="train_low_foot must be"):
+        ExpertConfig(train_low_foot="tail")
+    from founder_gym.experts.config import task_config
+
+    assert task_config("cheetah-stand").train_low_foot == "bfoot"
+    assert task_config("cheetah-run").train_low_foot is None
+    # a training run applies it (and records it)
+    config = preset("tiny", steps=200, checkpoint_every=200, learning_starts=100)
+    train_expert(
+        "cheetah-stand", tmp_path / "run", replace(config, train_low_foot="bfoot"), progress=False
+    )
+    saved = json.loads((tmp_path / "run" / "config.json").read_text())["config"]
+    assert saved["train_low_foot"] == "bfoot"

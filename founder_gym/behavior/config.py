@@ -46,6 +46,11 @@ class BehaviorConfig:
         gamma, lam: discount and lambda of the lambda-returns.
         actor_lr, critic_lr, eps, grad_clip: Adam.
         entropy: actor entropy bonus.
+        squash_entropy: the continuous actor's bonus is the entropy of its tanh-squashed
+            action distribution (the one-sample estimate ``-log pi(a)``, as in SAC), which
+            penalises actions pinned at the bounds; False: the pre-tanh Gaussian's
+            closed-form entropy, blind to saturation (a saturated actor then holds one
+            constant action, a fixed pose, and its return gradient vanishes).
         critic_bins: two-hot bins of the critic (symlog space, ``[-20, 20]``).
         slow_critic_fraction: EMA rate of the slow (target) critic, updated every step.
         return_norm_decay: EMA decay of the 5-95 percentile return range.
@@ -56,6 +61,11 @@ class BehaviorConfig:
         min_std, max_std: std range of the continuous actor (tanh-squashed Gaussian).
         unimix: uniform mixture of the discrete actor.
         batch_size: start states (encoded dataset rows) per step.
+        reset_fraction, reset_window: the share of each batch's start states drawn from
+            the first ``reset_window`` steps of the dataset's episodes (the rest uniform
+            over all rows). A rollout always begins at an env reset, a state that uniform
+            rows hold once per episode; without these starts, a policy may learn only to
+            hold poses it was started in.
         goal_sample: sample the goal from Q(z | e_g) per rollout and re-select it every
             ``goal_every`` env steps (the paper's Minecraft choice); False: its mean; None
             (the default): the domain's choice, set by :func:`for_domain` (sampled for
@@ -77,6 +87,7 @@ class BehaviorConfig:
     eps: float = 1e-5
     grad_clip: float = 100.0
     entropy: float = 3e-4
+    squash_entropy: bool = False
     critic_bins: int = 255
     slow_critic_fraction: float = 0.02
     return_norm_decay: float = 0.99
@@ -86,6 +97,8 @@ class BehaviorConfig:
     max_std: float = 1.0
     unimix: float = 0.01
     batch_size: int = 256
+    reset_fraction: float = 0.0
+    reset_window: int = 32
     goal_sample: bool | None = None
     goal_every: int = 8
     steps: int = 2000
@@ -111,6 +124,11 @@ class BehaviorConfig:
         if self.goal_sample not in (None, True, False):
             raise ValueError(
                 f"BehaviorConfig.goal_sample must be True, False or None, got {self.goal_sample!r}"
+            )
+        if not 0.0 <= self.reset_fraction <= 1.0 or self.reset_window < 1:
+            raise ValueError(
+                "BehaviorConfig.reset_fraction must be in [0, 1] and reset_window >= 1, got "
+                f"{self.reset_fraction!r}, {self.reset_window!r}"
             )
         if self.goal_every < 1 or self.critic_bins < 2:
             raise ValueError("goal_every must be >= 1 and critic_bins >= 2")

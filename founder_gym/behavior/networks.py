@@ -120,7 +120,13 @@ class Actor(nn.Module):
         action = torch.tanh(pre)
         normal_logp = -0.5 * ((pre - mean) / std).pow(2) - std.log() - 0.5 * math.log(2 * math.pi)
         logp = (normal_logp - torch.log1p(-action.pow(2) + 1e-6)).sum(-1)
-        entropy = (0.5 + 0.5 * math.log(2 * math.pi) + std.log()).sum(-1)
+        if c.squash_entropy:
+            # one-sample estimate of the squashed distribution's entropy, -log pi(a): its
+            # log-Jacobian term falls without bound as tanh saturates, so the bonus keeps
+            # the mean off the action bounds (where the return's gradient vanishes)
+            entropy = -logp
+        else:
+            entropy = (0.5 + 0.5 * math.log(2 * math.pi) + std.log()).sum(-1)
         return action, logp, entropy
 
 

@@ -173,6 +173,8 @@ def train_behavior(
             save_file(goals, str(out / GOAL_FILE))
     write_run_config(out, {**meta, "config": asdict(config)})
     rows, shard = len(states), distributed.shard(config.batch_size)
+    early = np.flatnonzero(states.step.numpy() < config.reset_window)  # rows near a reset
+    n_early = round(config.reset_fraction * config.batch_size)
     line = distributed.describe(
         learner.precision.describe(), "cpu", f"{config.batch_size}x{config.horizon}"
     )
@@ -181,7 +183,10 @@ def train_behavior(
     def step_fn(step: int) -> dict[str, float]:
         rng = np.random.default_rng((config.seed, step))
         gen = torch.Generator().manual_seed(int(rng.integers(2**31)))
-        pick = torch.from_numpy(rng.integers(0, rows, config.batch_size)[shard])
+        pick = rng.integers(0, rows, config.batch_size)
+        if n_early:
+            pick[:n_early] = early[rng.integers(0, len(early), n_early)]
+        pick = torch.from_numpy(pick[shard])
         begin = start_states(states.deter[pick], states.probs[pick], gen)
         return learner.train_step(wm, begin, row_goals(pick, gen), reward_fn)
 

@@ -46,6 +46,14 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         "for a run",
     )
     q.add_argument(
+        "--train-low-foot",
+        choices=("bfoot", "ffoot"),
+        help="score cheetah stand's training episodes as a stand on this foot only (bfoot: "
+        "on the back foot, like a human); evaluations keep the task's own reward, either "
+        "foot (default: the task's setting, experts.config.TASK_TRAIN_LOW_FOOT); fixed for "
+        "a run",
+    )
+    q.add_argument(
         "--init-from",
         help="start the actor from an expert: a .safetensors file or a task whose shipped "
         "final expert is used (default: the task's own shipped expert, else its curriculum, "
@@ -108,6 +116,7 @@ def _train(args: argparse.Namespace, console: Console) -> int:
             train_episode_steps=cut,
             tilt_curriculum=args.tilt_curriculum,
             train_move_speed=args.train_move_speed,
+            train_low_foot=args.train_low_foot,
         )
     report = train_expert(args.task, run, config, seed=args.seed, init_from=init)
     console.print(

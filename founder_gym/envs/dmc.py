@@ -117,6 +117,24 @@ class DMCEnv(PromptEnv):
             info["task_rewards"] = {self.task_spec.name: reward, **others}
         return reward, False, truncated, info
 
+    def set_low_foot(self, foot: str) -> None:
+        """Score cheetah stand as a stand on ``foot`` only (``bfoot``: on the back foot, nose
+        up; ``ffoot``: a handstand), the other foot high: a shaped training reward for the
+        privileged experts (``ExpertConfig.train_low_foot``); the task's own reward (either
+        foot) is unchanged elsewhere.
+
+        Raises:
+            ValueError: a task other than cheetah stand, or a foot not in ``bfoot``, ``ffoot``.
+        """
+        from founder_gym.envs.dmc_tasks import CHEETAH_FEET, CheetahStand
+
+        task = self._dmc.task
+        if not isinstance(task, CheetahStand):
+            raise ValueError(f"{self.task_spec.name} has no low foot to choose (cheetah stand has)")
+        if foot not in CHEETAH_FEET:
+            raise ValueError(f"low foot must be one of {CHEETAH_FEET}, got {foot!r}")
+        task.low_foot = foot
+
     def set_target_speed(self, speed: float) -> None:
         """Change the target speed of this env's locomotion reward (the walker's and the
         stickman's walk and run: ``v`` of ``tol(forward_velocity, [v, inf), margin v/2)``) to

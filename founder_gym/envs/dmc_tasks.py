@@ -28,6 +28,7 @@ from founder_gym.envs import stickman
 SPIN_SPEED = 5.0
 CHEETAH_STAND_HIGH_FOOT = 1.0
 CHEETAH_STAND_LOW_FOOT = 0.15
+CHEETAH_FEET = ("bfoot", "ffoot")
 
 
 def _spin(angular_momentum_y: float) -> float:
@@ -41,17 +42,30 @@ def _spin(angular_momentum_y: float) -> float:
 
 
 class CheetahStand(cheetah.Cheetah):
-    """Cheetah balancing upright on its back foot, front foot high."""
+    """Cheetah balancing upright on one foot, the other high.
+
+    The task's reward takes the higher and the lower of the two feet, so a stand on the back
+    foot (nose up, like a human) and a handstand on the front foot score alike. ``low_foot``
+    (``bfoot`` or ``ffoot``; :meth:`DMCEnv.set_low_foot`) makes it that foot's stand only:
+    a shaped training reward for the experts, whose stand should show what the prompt says.
+    """
+
+    low_foot: str | None = None
 
     def get_reward(self, physics: cheetah.Physics) -> float:
         feet_z = physics.named.data.xpos[["bfoot", "ffoot"], "z"]
+        if self.low_foot is None:
+            top, bottom = float(feet_z.max()), float(feet_z.min())
+        else:
+            low = CHEETAH_FEET.index(self.low_foot)
+            top, bottom = float(feet_z[1 - low]), float(feet_z[low])
         high = rewards.tolerance(
-            float(feet_z.max()),
+            top,
             bounds=(CHEETAH_STAND_HIGH_FOOT, float("inf")),
             margin=CHEETAH_STAND_HIGH_FOOT / 2,
         )
         low = rewards.tolerance(
-            float(feet_z.min()),
+            bottom,
             bounds=(-float("inf"), CHEETAH_STAND_LOW_FOOT),
             margin=1.5 * CHEETAH_STAND_LOW_FOOT,
         )

@@ -56,6 +56,9 @@ class ExpertConfig:
             walk and run of walker and stickman only): a shaped reward whose speed term
             saturates sooner. Evaluations (checkpoints, snapshots, ``expert eval``) always use
             the task's own reward; training returns in the log and TensorBoard are shaped.
+        train_low_foot: with a value (``bfoot`` or ``ffoot``), cheetah stand's training
+            episodes are scored as a stand on that foot only (``DMCEnv.set_low_foot``; the
+            task's own reward takes either foot). Evaluations use the task's own reward.
         init_alpha_warm: the entropy temperature a warm-started run begins with, in place of
             ``init_alpha``: the actor it starts from is near-deterministic, and a cold
             temperature's entropy bonus first makes it random (stickman-run started from
@@ -88,6 +91,7 @@ class ExpertConfig:
     init_critic_updates: int = 10_000
     init_alpha_warm: float = 1e-3
     train_move_speed: float | None = None
+    train_low_foot: str | None = None
 
     def __post_init__(self) -> None:
         cut = self.train_episode_steps
@@ -119,6 +123,10 @@ class ExpertConfig:
             isinstance(speed, bool) or not isinstance(speed, (int, float)) or not speed > 0
         ):
             raise ValueError(f"train_move_speed must be a positive number or None, got {speed!r}")
+        if self.train_low_foot not in (None, "bfoot", "ffoot"):
+            raise ValueError(
+                f"train_low_foot must be 'bfoot', 'ffoot' or None, got {self.train_low_foot!r}"
+            )
         if self.learning_starts < 0 or self.updates_per_step < 1:
             raise ValueError(
                 f"learning_starts must be >= 0 and updates_per_step >= 1, got "
@@ -245,6 +253,13 @@ TASK_TILT_CURRICULUM: dict[str, float] = {
 # results/issue15 for the runs that tried it.
 TASK_TRAIN_MOVE_SPEED: dict[str, float] = {}
 
+# Shaped training reward (ExpertConfig.train_low_foot) per task: the foot cheetah stand's
+# training episodes must stand on. The task's reward takes either foot, and SAC found the
+# handstand on the front foot (the expert shipped before 2026-12-18): a pose unlike the
+# prompt's "standing on the floor like a human", so the dataset's stand clips did not show
+# what the prompt says (results/issue19: the stand goal Q(e_g) decodes to a tipped body).
+TASK_TRAIN_LOW_FOOT: dict[str, str] = {"cheetah-stand": "bfoot"}
+
 TASK_TRAIN_EPISODE: dict[str, int] = {
     "quadruped-stand": 150,
     "quadruped-walk": 150,
@@ -276,6 +291,7 @@ def task_config(task: str, name: str = "small", **overrides: object) -> ExpertCo
             "train_episode_steps": TASK_TRAIN_EPISODE.get(task),
             "tilt_curriculum": TASK_TILT_CURRICULUM.get(task),
             "train_move_speed": TASK_TRAIN_MOVE_SPEED.get(task),
+            "train_low_foot": TASK_TRAIN_LOW_FOOT.get(task),
         }
         if name == "small"
         else {}

@@ -185,6 +185,8 @@ def train_expert(
     env = make_state_env(task)
     if config.train_move_speed is not None:  # a shaped training reward
         env.unwrapped.set_target_speed(config.train_move_speed)
+    if config.train_low_foot is not None:  # cheetah stand on one foot only
+        env.unwrapped.set_low_foot(config.train_low_foot)
     state_dim = env.observation_space["state"].shape[0]
     action_dim = env.action_space.shape[0]
     torch.manual_seed(seed)
