@@ -73,6 +73,7 @@ def main() -> None:
         "dataset": args.dataset,
         "pretrained": args.pretrained,
         "seed": args.seed,
+        "steps": args.steps,
         "normalized": result["normalized"],
         "mean_normalized": result["mean_normalized"],
         "seconds": round(time.perf_counter() - start),
