@@ -85,6 +85,12 @@ def test_cheetah_standing_on_either_end_is_told_by_its_feet():
         )
     level = caption_clip("cheetah", _cheetah(), rng)
     assert not re.search("standing up|upright on", level), level
+    # a stand on the back foot is sometimes likened to a person's, a handstand never
+    back_stand = [caption_clip("cheetah", _cheetah_on_one_end(-1.3), rng) for _ in range(60)]
+    assert any(re.search("person|human", t) for t in back_stand), back_stand
+    handstand = [caption_clip("cheetah", front, rng) for _ in range(60)]
+    assert not any(re.search("person|human", t) for t in handstand), handstand
+    assert any("handstand" in t for t in handstand), handstand
 
 
 def test_reach_and_crafter_and_kitchen():

@@ -152,9 +152,17 @@ def _cheetah(s: np.ndarray, rng: np.random.Generator) -> str:
     if abs(w) > SPIN:
         posture = _pick(rng, ("in the air", "off the ground", "tumbling"))
     elif back < CHEETAH_LOW_FOOT and front > CHEETAH_HIGH_FOOT:
+        # what a person watching would say: it stands the way a human stands (the
+        # likeness a web-trained VLM knows and these captions otherwise never name)
         posture = _pick(
             rng,
-            ("upright on its back legs", "standing up on its hind legs", "balancing vertically"),
+            (
+                "upright on its back legs",
+                "standing up on its hind legs",
+                "balancing vertically",
+                "standing upright on its back legs like a person",
+                "standing up on its hind legs the way a human does",
+            ),
         )
     elif front < CHEETAH_LOW_FOOT and back > CHEETAH_HIGH_FOOT:
         posture = _pick(
@@ -163,6 +171,7 @@ def _cheetah(s: np.ndarray, rng: np.random.Generator) -> str:
                 "standing up on its front legs",
                 "balanced on its front foot, hind legs in the air",
                 "upright on its front legs",
+                "doing a handstand on its front foot",
             ),
         )
     elif pitch < NOSE_UP:
