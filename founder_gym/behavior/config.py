@@ -48,9 +48,10 @@ class BehaviorConfig:
         entropy: actor entropy bonus.
         squash_entropy: the continuous actor's bonus is the entropy of its tanh-squashed
             action distribution (the one-sample estimate ``-log pi(a)``, as in SAC), which
-            penalises actions pinned at the bounds; False: the pre-tanh Gaussian's
-            closed-form entropy, blind to saturation (a saturated actor then holds one
-            constant action, a fixed pose, and its return gradient vanishes).
+            penalises actions pinned at the bounds; False (the default): the pre-tanh
+            Gaussian's closed-form entropy, blind to saturation. On the cheetah-stand
+            policy that collapses to one constant action, True did not change the outcome
+            (results/issue19/README.md).
         critic_bins: two-hot bins of the critic (symlog space, ``[-20, 20]``).
         slow_critic_fraction: EMA rate of the slow (target) critic, updated every step.
         return_norm_decay: EMA decay of the 5-95 percentile return range.
@@ -64,8 +65,8 @@ class BehaviorConfig:
         reset_fraction, reset_window: the share of each batch's start states drawn from
             the first ``reset_window`` steps of the dataset's episodes (the rest uniform
             over all rows). A rollout always begins at an env reset, a state that uniform
-            rows hold once per episode; without these starts, a policy may learn only to
-            hold poses it was started in.
+            rows hold once per episode. 0 (the default): uniform rows only (0.25 did not
+            save the cheetah-stand collapse, results/issue19/README.md).
         goal_sample: sample the goal from Q(z | e_g) per rollout and re-select it every
             ``goal_every`` env steps (the paper's Minecraft choice); False: its mean; None
             (the default): the domain's choice, set by :func:`for_domain` (sampled for
