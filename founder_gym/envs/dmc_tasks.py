@@ -3,7 +3,8 @@
 dm_control provides walker stand/walk/run, cheetah run and quadruped walk/run. The other
 tasks of the FOUNDER paper are defined here on dm_control's own models:
 
-- cheetah stand (on its back legs, like a human):
+- cheetah stand (on one foot, the other high: on the back foot like a human, or a
+  handstand on the front foot):
   ``tol(highest foot z, [1.0, inf), margin 0.5) * tol(lowest foot z, (-inf, 0.15], margin 0.225)``
   with the default gaussian sigmoid, feet = ``bfoot`` and ``ffoot`` bodies.
 - cheetah flip: ``tol(L_y, [5, inf), margin 5, value_at_margin 0, linear)``, ``L_y`` the
