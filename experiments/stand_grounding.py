@@ -3,8 +3,8 @@
 Writes a picture (top row: the world model's decoding of ``Q(e)`` for each prompt; bottom
 row: dataset frames of the stand expert's pose and of the back-foot stand, where the dataset
 has one) and a JSON of the dataset's stand poses: the share of rows whose back foot, or
-front foot, is the high one (above the caption threshold ``CHEETAH_HIGH_FOOT``) with the
-other on the floor.
+front foot, is the high one with the other on the floor (the captions' thresholds,
+``vlm.captions.cheetah_stands``).
 
 Usage::
 
@@ -25,7 +25,7 @@ from PIL import Image
 from founder_gym.agents import Founder
 from founder_gym.data.dataset import OfflineDataset
 from founder_gym.tasks import get_task
-from founder_gym.vlm.captions import CHEETAH_HIGH_FOOT, CHEETAH_LOW_FOOT, cheetah_feet_heights
+from founder_gym.vlm.captions import cheetah_feet_heights, cheetah_stands
 from founder_gym.vlm.evaluate import PARAPHRASES
 from founder_gym.worldmodel.rssm import State
 
@@ -49,11 +49,7 @@ def stand_rows(data: OfflineDataset) -> tuple[dict[str, float], dict[str, tuple[
     counts, total = {"back_stand": 0, "handstand": 0}, 0
     for episode in range(len(data)):
         feet = cheetah_feet_heights(data.privileged(episode)["state"][:, :QPOS])
-        back, front = feet[:, 0], feet[:, 1]
-        poses = {
-            "back_stand": (back < CHEETAH_LOW_FOOT) & (front > CHEETAH_HIGH_FOOT),
-            "handstand": (front < CHEETAH_LOW_FOOT) & (back > CHEETAH_HIGH_FOOT),
-        }
+        poses = dict(zip(("back_stand", "handstand"), cheetah_stands(feet), strict=True))
         for name, rows in poses.items():
             counts[name] += int(rows.sum())
             where = np.flatnonzero(rows)

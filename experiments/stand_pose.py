@@ -13,11 +13,12 @@ import argparse
 import json
 
 import gymnasium as gym
+import numpy as np
 
 import founder_gym.registry  # noqa: F401  (registers the envs)
 from founder_gym.experts.load import load_expert
 from founder_gym.tasks import get_task
-from founder_gym.vlm.captions import CHEETAH_HIGH_FOOT, CHEETAH_LOW_FOOT, cheetah_feet_heights
+from founder_gym.vlm.captions import cheetah_feet_heights, cheetah_stands
 
 EPISODES = 5
 QPOS = 8  # the state's first columns: qpos[1:]
@@ -34,21 +35,20 @@ def main() -> None:
     for episode in range(EPISODES):
         obs, _ = env.reset(seed=episode)
         expert.reset(env, episode)
-        done = False
+        states, done = [], False
         while not done:
             obs, _, terminated, truncated, _ = env.step(expert.act(env, obs))
+            states.append(obs["state"][:QPOS])
             done = terminated or truncated
-            back_z, front_z = cheetah_feet_heights(obs["state"][None, :QPOS])[0]
-            back += back_z < CHEETAH_LOW_FOOT and front_z > CHEETAH_HIGH_FOOT
-            hand += front_z < CHEETAH_LOW_FOOT and back_z > CHEETAH_HIGH_FOOT
-            steps += 1
+        on_back, on_front = cheetah_stands(cheetah_feet_heights(np.stack(states)))
+        back, hand, steps = back + on_back.sum(), hand + on_front.sum(), steps + len(states)
     record = {
         "expert": f"cheetah-stand-{args.stage}",
         "folder": args.folder,
         "episodes": EPISODES,
         "steps": steps,
-        "back_foot_stand_share": round(back / steps, 3),
-        "handstand_share": round(hand / steps, 3),
+        "back_foot_stand_share": round(float(back / steps), 3),
+        "handstand_share": round(float(hand / steps), 3),
     }
     print(json.dumps(record))
 

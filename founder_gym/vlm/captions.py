@@ -144,14 +144,24 @@ def cheetah_feet_heights(s: np.ndarray) -> np.ndarray:
     return out
 
 
+def cheetah_stands(feet: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Which of feet heights ``(..., 2)`` (back, front; :func:`cheetah_feet_heights`) are a
+    stand on the back foot (front foot high) and a handstand (back foot high): two boolean
+    arrays ``(...)``, by the captions' thresholds."""
+    back, front = feet[..., 0], feet[..., 1]
+    on_back = (back < CHEETAH_LOW_FOOT) & (front > CHEETAH_HIGH_FOOT)
+    on_front = (front < CHEETAH_LOW_FOOT) & (back > CHEETAH_HIGH_FOOT)
+    return on_back, on_front
+
+
 def _cheetah(s: np.ndarray, rng: np.random.Generator) -> str:
     # state: qpos[1:] = rootz, rooty, 6 joints; qvel = rootx, rootz, rooty, 6 joints
     pitch, v, w = float(s[:, 1].mean()), float(s[:, 8].mean()), float(s[:, 10].mean())
-    back, front = cheetah_feet_heights(s).mean(0)
+    on_back, on_front = cheetah_stands(cheetah_feet_heights(s).mean(0))
     body = _pick(rng, BODIES["cheetah"])
     if abs(w) > SPIN:
         posture = _pick(rng, ("in the air", "off the ground", "tumbling"))
-    elif back < CHEETAH_LOW_FOOT and front > CHEETAH_HIGH_FOOT:
+    elif on_back:
         # what a person watching would say: it stands the way a human stands (the
         # likeness a web-trained VLM knows and these captions otherwise never name)
         posture = _pick(
@@ -164,7 +174,7 @@ def _cheetah(s: np.ndarray, rng: np.random.Generator) -> str:
                 "standing up on its hind legs the way a human does",
             ),
         )
-    elif front < CHEETAH_LOW_FOOT and back > CHEETAH_HIGH_FOOT:
+    elif on_front:
         posture = _pick(
             rng,
             (
