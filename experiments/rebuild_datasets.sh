@@ -19,10 +19,12 @@ RESULTS=${RESULTS:-results/issue15}
 BASE=${BASE:-runs/vlm/mini-base.safetensors}
 OUT_VLM=${OUT_VLM:-runs/vlm/mini.safetensors}
 export MUJOCO_GL=${MUJOCO_GL:-egl}
+# The VLM steps below run alone and take every core (VLM_THREADS). Count the cores before
+# setting OMP_NUM_THREADS: GNU nproc reports OMP_NUM_THREADS when it is set.
+VLM_THREADS=${VLM_THREADS:-$(env -u OMP_NUM_THREADS -u OMP_THREAD_LIMIT nproc)}
 # One thread per collection worker: with two workers on two cores, more threads only
-# contend. The VLM steps below run alone and take every core (VLM_THREADS).
+# contend.
 export OMP_NUM_THREADS=1
-VLM_THREADS=${VLM_THREADS:-$(nproc)}
 
 # Only the asked domains' RL experts must be shipped: a domain whose experts are done is
 # collected while another's still train.
