@@ -45,6 +45,7 @@ def main() -> None:
     parser.add_argument("--pretrained", help="a pretraining bundle installed into --run first")
     parser.add_argument("--stage-steps", nargs="+", default=[], metavar="STAGE=STEPS")
     parser.add_argument("--task", default="cheetah-stand")
+    parser.add_argument("--prompt", help="the text prompt (default: the task's paper prompt)")
     parser.add_argument("--seed", type=int, default=0, help="behaviour seed")
     parser.add_argument("--steps", type=int, default=600, help="behaviour steps")
     parser.add_argument("--episodes", type=int, default=3, help="env seeds 0 .. episodes-1")
@@ -65,10 +66,14 @@ def main() -> None:
         config = replace(base, behavior=replace(base.behavior, **behavior_fields(args.behavior)))
     agent = Founder(task.domain, run_dir=args.run, seed=args.seed, stage_steps=steps, config=config)
     agent.pretrain(args.dataset, args.pretrained)
-    agent.learn_prompt(task.prompt)
+    prompt = args.prompt or task.prompt
+    if not prompt.strip():
+        parser.error(f"--prompt must be non-empty text, got {args.prompt!r}")
+    agent.learn_prompt(prompt)
     result = evaluate(agent, task.env_id, n_episodes=args.episodes, seed=0)
     record = {
         "task": args.task,
+        "prompt": prompt,
         "behavior": behavior_fields(args.behavior),
         "dataset": args.dataset,
         "pretrained": args.pretrained,
