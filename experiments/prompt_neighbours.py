@@ -95,8 +95,7 @@ def main() -> None:
             "sources": {s: round(n / k, 3) for s, n in near_sources.most_common()},
             "poses": {p: round(float((poses[near] == p).mean()), 3) for p in set(poses)},
             "pose_mean_cosine": {
-                p: round(float(cosine[torch.from_numpy(poses == p)].mean()), 4)
-                for p in set(poses)
+                p: round(float(cosine[torch.from_numpy(poses == p)].mean()), 4) for p in set(poses)
             },
         }
     out = Path(args.out)
