@@ -59,6 +59,9 @@ def main() -> None:
     args = parser.parse_args()
     start = time.perf_counter()
     task = get_task(args.task)
+    prompt = task.prompt if args.prompt is None else args.prompt
+    if not prompt.strip():
+        parser.error(f"--prompt must be non-empty text, got {args.prompt!r}")
     steps = {**parse_stage_steps(args.stage_steps), "behavior": args.steps}
     config = None
     if args.behavior:
@@ -66,9 +69,6 @@ def main() -> None:
         config = replace(base, behavior=replace(base.behavior, **behavior_fields(args.behavior)))
     agent = Founder(task.domain, run_dir=args.run, seed=args.seed, stage_steps=steps, config=config)
     agent.pretrain(args.dataset, args.pretrained)
-    prompt = args.prompt or task.prompt
-    if not prompt.strip():
-        parser.error(f"--prompt must be non-empty text, got {args.prompt!r}")
     agent.learn_prompt(prompt)
     result = evaluate(agent, task.env_id, n_episodes=args.episodes, seed=0)
     record = {
