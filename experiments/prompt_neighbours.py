@@ -30,8 +30,6 @@ from founder_gym.vlm.captions import cheetah_feet_heights, cheetah_stands
 from founder_gym.vlm.embed import embed_dataset, load_embeddings
 from founder_gym.vlm.evaluate import PARAPHRASES
 
-QPOS = 8  # the cheetah's privileged state starts with qpos[1:] (rootz, rooty, 6 joints)
-
 
 def step_labels(data: OfflineDataset) -> tuple[list[str], np.ndarray]:
     """Per step (``N + 1`` per episode, as the embeddings): its episode's source and, for
@@ -41,11 +39,9 @@ def step_labels(data: OfflineDataset) -> tuple[list[str], np.ndarray]:
         src = data.source(episode)
         n = int(data.lengths[episode]) + 1
         sources += [f"{src.get('policy', '?')}/{src.get('task', '?')}"] * n
-        if data.domain == "cheetah":
-            feet = cheetah_feet_heights(data.privileged(episode)["state"][:, :QPOS])
-            back, front = cheetah_stands(feet)
-            pose = np.where(back, "back_stand", np.where(front, "handstand", "other"))
-            poses.append(pose[:n] if len(pose) >= n else np.pad(pose, (0, n - len(pose)), "edge"))
+        if data.domain == "cheetah":  # the privileged state has N + 1 rows too
+            back, front = cheetah_stands(cheetah_feet_heights(data.privileged(episode)["state"]))
+            poses.append(np.where(back, "back_stand", np.where(front, "handstand", "other")))
         else:
             poses.append(np.full(n, "-"))
     return sources, np.concatenate(poses)
@@ -69,6 +65,7 @@ def main() -> None:
         torch.cat(load_embeddings(data.root, agent.vlm.identity)), dim=-1
     )
     sources, poses = step_labels(data)
+    kinds = [str(p) for p in np.unique(poses)]  # sorted: the JSON's keys in a fixed order
     prompts = args.prompts or [t.prompt for t in tasks_of_domain(data.domain) if t.prompt]
     if not args.prompts and data.domain == "cheetah":
         prompts.append(PARAPHRASES["cheetah-stand"])
@@ -81,7 +78,7 @@ def main() -> None:
         "steps": len(clips),
         "top": k,
         "dataset_sources": {s: round(n / len(sources), 4) for s, n in base_sources.items()},
-        "dataset_poses": {p: round(float((poses == p).mean()), 4) for p in set(poses)},
+        "dataset_poses": {p: round(float((poses == p).mean()), 4) for p in kinds},
         "prompts": {},
     }
     for prompt in prompts:
@@ -93,9 +90,9 @@ def main() -> None:
             "cosine_top_mean": round(float(cosine[near].mean()), 4),
             "cosine_mean": round(float(cosine.mean()), 4),
             "sources": {s: round(n / k, 3) for s, n in near_sources.most_common()},
-            "poses": {p: round(float((poses[near] == p).mean()), 3) for p in set(poses)},
+            "poses": {p: round(float((poses[near] == p).mean()), 3) for p in kinds},
             "pose_mean_cosine": {
-                p: round(float(cosine[torch.from_numpy(poses == p)].mean()), 4) for p in set(poses)
+                p: round(float(cosine[torch.from_numpy(poses == p)].mean()), 4) for p in kinds
             },
         }
     out = Path(args.out)

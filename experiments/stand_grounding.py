@@ -30,7 +30,6 @@ from founder_gym.vlm.evaluate import PARAPHRASES
 from founder_gym.worldmodel.rssm import State
 
 TILE = 128  # pixels per picture tile
-QPOS = 8  # the privileged state's first columns: qpos[1:] (rootz, rooty, 6 joints)
 
 
 def decode(agent: Founder, goal: torch.Tensor) -> np.ndarray:
@@ -48,7 +47,7 @@ def stand_rows(data: OfflineDataset) -> tuple[dict[str, float], dict[str, tuple[
     examples: dict[str, tuple[int, int]] = {}
     counts, total = {"back_stand": 0, "handstand": 0}, 0
     for episode in range(len(data)):
-        feet = cheetah_feet_heights(data.privileged(episode)["state"][:, :QPOS])
+        feet = cheetah_feet_heights(data.privileged(episode)["state"])
         poses = dict(zip(("back_stand", "handstand"), cheetah_stands(feet), strict=True))
         for name, rows in poses.items():
             counts[name] += int(rows.sum())

@@ -21,7 +21,6 @@ from founder_gym.tasks import get_task
 from founder_gym.vlm.captions import cheetah_feet_heights, cheetah_stands
 
 EPISODES = 5
-QPOS = 8  # the state's first columns: qpos[1:]
 
 
 def main() -> None:
@@ -38,7 +37,7 @@ def main() -> None:
         states, done = [], False
         while not done:
             obs, _, terminated, truncated, _ = env.step(expert.act(env, obs))
-            states.append(obs["state"][:QPOS])
+            states.append(obs["state"])
             done = terminated or truncated
         on_back, on_front = cheetah_stands(cheetah_feet_heights(np.stack(states)))
         back, hand, steps = back + on_back.sum(), hand + on_front.sum(), steps + len(states)
