@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from dataclasses import replace
 
 import numpy as np
@@ -277,6 +278,9 @@ def test_temporal_distance_policy_reaches_the_goal(toy_run, tmp_path):
         progress=False,
     )
     assert np.isfinite(metrics["actor_loss"])
+    # the untrained actor's step is logged: the baseline of the health check's trend
+    logged = [json.loads(x)["step"] for x in (tmp_path / "policy" / "metrics.jsonl").open()]
+    assert logged[:2] == [1, config.log_every] and logged[-1] == config.steps
     policy = GoalPolicy(wm, learner.actor, fixed_goal(goal), config.goal_every)
     reached = _final_distance(policy)
     random = _final_distance(None)

@@ -196,6 +196,42 @@ def test_a_larger_step_budget_is_trained_on_resume(trained, tmp_path, caplog):
     assert stored["config"]["steps"] == done + 20
 
 
+def test_grounding_trained_on_an_earlier_world_model_is_refused(trained, tmp_path):
+    import shutil
+
+    from founder_gym.agents.stages import world_model_config
+    from founder_gym.common.errors import CheckpointError
+    from founder_gym.common.training_state import read_state
+    from founder_gym.data.dataset import OfflineDataset
+    from founder_gym.grounding.train import load_distance, load_mapping, train_distance
+    from founder_gym.worldmodel.trainer import train_world_model
+
+    agent, data, _ = trained
+    wm = Path(shutil.copytree(agent.run / "wm", tmp_path / "wm"))
+    config = agent.config(32)
+    done = int(read_state(wm)["step"])
+    load_distance(wm)  # trained on this step: accepted
+    train_world_model(
+        OfflineDataset(data),
+        wm,
+        world_model_config(config, "founder"),
+        config.wm_train,
+        resume=True,
+        steps=done + 2,
+        progress=False,
+        evaluate_at_end=False,
+    )
+    message = f"at step {done}, which is now at step {done + 2}"
+    with pytest.raises(CheckpointError, match=message):
+        load_distance(wm)
+    with pytest.raises(CheckpointError, match=message):
+        load_mapping(wm, agent.vlm.identity)
+    before = (wm / "grounding" / "distance" / "config.json").read_text()
+    with pytest.raises(CheckpointError, match=message):
+        train_distance(wm, config.distance, resume=True, progress=False)
+    assert (wm / "grounding" / "distance" / "config.json").read_text() == before
+
+
 def test_a_run_refuses_another_dataset(trained, tmp_path):
     from founder_gym.data.storage import DatasetError
 

@@ -162,6 +162,7 @@ def train_behavior(
         f"behaviour {out.name}",
         "behavior",
         postfix=("reward",),
+        log_first=True,  # the untrained actor's imagined reward: the health check's baseline
     )
     loop = TrainingLoop(out, learner, _Optimizers(learner), settings, progress)
     if resume:

@@ -74,6 +74,8 @@ class LoopSettings:
         desc: the stage's name in the progress bar and in errors, e.g. ``"world model"``.
         tag: TensorBoard prefix of the scalars, e.g. ``"wm"``.
         postfix: metrics shown on the progress bar.
+        log_first: also log the first step of a fresh run (step 1: the metrics of the
+            untrained module, the baseline a trend is judged against).
     """
 
     steps: int
@@ -82,6 +84,7 @@ class LoopSettings:
     desc: str
     tag: str
     postfix: tuple[str, ...] = ("loss",)
+    log_first: bool = False
 
     def __post_init__(self) -> None:
         for name in ("steps", "log_every", "checkpoint_every"):
@@ -291,7 +294,8 @@ class TrainingLoop:
                 check_finite(metrics, s.desc, self.step)
                 self.step += 1
                 bar.update(1)
-                if self.step % s.log_every == 0 or self.step == s.steps:
+                first = s.log_first and self.step == 1
+                if self.step % s.log_every == 0 or self.step == s.steps or first:
                     last = distributed.mean_over_ranks({k: float(v) for k, v in metrics.items()})
                     last["steps_per_s"] = (self.step - start) / max(time.perf_counter() - t0, 1e-9)
                     if writer is not None:

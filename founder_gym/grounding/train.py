@@ -80,6 +80,30 @@ def load_states(
     return states, dataset, model_config_from_dict(config["model"])
 
 
+# The world-model step a grounding stage trained on (its ``config.json``): a stage trained on
+# other states of the world model (one trained further since) is refused, never reused.
+WM_STEP_KEY = "world_model_step"
+
+
+def check_world_model_step(out: Path, run: str | Path) -> None:
+    """Refuse the grounding stage in ``out`` when it was trained on another step of ``run``'s
+    world model (records from before :data:`WM_STEP_KEY` pass; nothing in ``out`` passes).
+
+    Raises:
+        CheckpointError: the recorded step is not the world model's, naming both.
+    """
+    if not (Path(out) / CONFIG_FILE).exists():
+        return
+    recorded = read_run_config(out).get(WM_STEP_KEY)
+    current = int(read_state(run)["step"])
+    if recorded is not None and int(recorded) != current:
+        raise CheckpointError(
+            f"{out} was trained on the world model of {run} at step {recorded}, which is now "
+            f"at step {current}: its states are not this model's; remove {out} to train it "
+            "again, or train the world model further in another run directory"
+        )
+
+
 def fit(
     module: torch.nn.Module,
     batch_loss: Callable[[int], tuple[torch.Tensor, dict[str, torch.Tensor]]],
@@ -198,6 +222,7 @@ def train_mapping(
     embeddings of ``vlm_identity`` (``dataset``: the run's, already open). Returns the
     held-out diagnostic."""
     out = WorldModelRun(run).mapping(vlm_identity)
+    check_world_model_step(out, run)
     config = stage_config(out, resume, config, MappingConfig)
     states, embed, frames, wm = paired_states(run, vlm_identity, dataset)
     train_rows, held_rows, _, _ = split_train_held(states, config.holdout_every, frames - 1)
@@ -215,6 +240,7 @@ def train_mapping(
         "kind": "mapping",
         "vlm": vlm_identity,
         "embed_dim": int(embed.shape[1]),
+        WM_STEP_KEY: int(read_state(run)["step"]),
         "config": asdict(config),
     }
     fit(module, batch_loss, out, meta, config, resume, "mapping", progress)
@@ -262,6 +288,7 @@ def train_distance(
     open). Returns the held-out diagnostic."""
     config = config or DistanceConfig()
     out = WorldModelRun(run).distance(config.stoch_only)
+    check_world_model_step(out, run)
     config = stage_config(out, resume, config, DistanceConfig)
     states, _, _ = load_states(run, dataset)
     _, _, train_eps, held_eps = split_train_held(states, config.holdout_every, 0)
@@ -275,7 +302,12 @@ def train_distance(
         rows = distributed.shard(len(state))
         return module.loss(state[rows], goal[rows], target[rows])
 
-    meta = {"kind": "distance", "feat_size": feat_size, "config": asdict(config)}
+    meta = {
+        "kind": "distance",
+        "feat_size": feat_size,
+        WM_STEP_KEY: int(read_state(run)["step"]),
+        "config": asdict(config),
+    }
     fit(module, batch_loss, out, meta, config, resume, "distance", progress)
     held = PairSampler(states, held_eps if len(held_eps) >= 2 else train_eps, config)
     result = distance_diagnostic(module, held)
@@ -310,8 +342,10 @@ def distance_diagnostic(
 def load_mapping(run: str | Path, vlm_identity: str) -> MappingFunction:
     """The trained mapping function of a run for a VLM (raises CheckpointError)."""
     wm = model_config_from_dict(read_run_config(run)["model"])
+    out = WorldModelRun(run).mapping(vlm_identity)
+    check_world_model_step(out, run)
     return load_trained(
-        WorldModelRun(run).mapping(vlm_identity),
+        out,
         lambda m, c: MappingFunction(int(m["embed_dim"]), wm, c),
         f"no mapping function for {vlm_identity} in {run}; run `founder-gym pretrain mapping {run}`",
         MappingConfig,
@@ -321,8 +355,10 @@ def load_mapping(run: str | Path, vlm_identity: str) -> MappingFunction:
 
 def load_distance(run: str | Path, stoch_only: bool = False) -> TemporalDistance:
     """The trained temporal-distance predictor of a run (raises CheckpointError)."""
+    out = WorldModelRun(run).distance(stoch_only)
+    check_world_model_step(out, run)
     return load_trained(
-        WorldModelRun(run).distance(stoch_only),
+        out,
         lambda m, c: TemporalDistance(int(m["feat_size"]), c),
         f"no distance predictor in {run}; run `founder-gym pretrain distance {run}`",
         DistanceConfig,
