@@ -32,7 +32,7 @@ from founder_gym.data.recipes import Part
 from founder_gym.vlm.evaluate import PARAPHRASES
 
 # The shipped cheetah pretraining (``founder-gym pretrain export`` of a run with
-# ``wm=1000 mapping=1500 distance=1000`` on cpu-small-cheetah-v0; its pretraining.json).
+# ``wm=3000 mapping=1500 distance=1000`` on cpu-small-cheetah-v0; its pretraining.json).
 SHIPPED_PRETRAINING = Path(__file__).parent / "pretrained" / "cheetah-small"
 # Behaviour budgets; the pretraining budgets are the bundle's (or, from scratch, these).
 DEMO_STAGE_STEPS = {"behavior": 600, "universal": 1200}
