@@ -20,10 +20,12 @@ import torch
 from founder_gym.behavior.learner import freeze
 from founder_gym.behavior.train import fixed_goal
 from founder_gym.common.run_layout import WorldModelRun
-from founder_gym.common.training_state import read_run_config, stage_done, stage_started
+from founder_gym.common.training_state import read_run_config, read_state, stage_done, stage_started
 from founder_gym.data.dataset import OfflineDataset
 from founder_gym.grounding.config import MappingConfig
 from founder_gym.grounding.train import (
+    WM_STEP_KEY,
+    check_world_model_step,
     fit,
     load_distance,
     load_trained,
@@ -56,6 +58,7 @@ class GenRLMethod(RewardMethod):
 
     def pretrain(self, ctx: PretrainContext) -> None:
         out = ctx.wm.connector(ctx.vlm_identity)
+        check_world_model_step(out, ctx.wm.root)  # before a finished stage is reused
         if not stage_done(out, ctx.mapping.steps):
             train_connector(
                 ctx.wm.root,
@@ -68,6 +71,7 @@ class GenRLMethod(RewardMethod):
         if self.stoch_distance:
             stoch = replace(ctx.distance, stoch_only=True)
             out = ctx.wm.distance(stoch_only=True)
+            check_world_model_step(out, ctx.wm.root)
             if not stage_done(out, stoch.steps):
                 train_distance(ctx.wm.root, stoch, stage_started(out), ctx.progress, ctx.dataset)
 
@@ -111,6 +115,7 @@ def train_connector(
     """Train the connector on (clip embedding at ``t``, posterior ``s_{t-L+1..t}``) pairs.
     Returns the held-out KL."""
     out = WorldModelRun(run).connector(vlm_identity)
+    check_world_model_step(out, run)
     config = stage_config(out, resume, config, MappingConfig)
     states, embed, frames, wm = paired_states(run, vlm_identity, dataset)
     length = CONNECTOR_LENGTH
@@ -131,6 +136,7 @@ def train_connector(
         "vlm": vlm_identity,
         "embed_dim": int(embed.shape[1]),
         "length": length,
+        WM_STEP_KEY: int(read_state(run)["step"]),
         "config": asdict(config),
     }
     fit(module, batch_loss, out, meta, config, resume, "connector", progress)
@@ -145,8 +151,10 @@ def train_connector(
 def load_connector(run: str | Path, vlm_identity: str) -> Connector:
     """The trained connector of a run for a VLM (raises CheckpointError)."""
     wm = model_config_from_dict(read_run_config(run)["model"])
+    out = WorldModelRun(run).connector(vlm_identity)
+    check_world_model_step(out, run)
     return load_trained(
-        WorldModelRun(run).connector(vlm_identity),
+        out,
         lambda m, c: Connector(int(m["embed_dim"]), wm, c, int(m["length"])),
         f"no GenRL connector for {vlm_identity} in {run}",
         MappingConfig,

@@ -18,10 +18,12 @@ import torch
 from founder_gym.behavior.learner import freeze
 from founder_gym.behavior.train import fixed_goal
 from founder_gym.common.run_layout import WorldModelRun
-from founder_gym.common.training_state import stage_done, stage_started
+from founder_gym.common.training_state import read_state, stage_done, stage_started
 from founder_gym.data.dataset import OfflineDataset
 from founder_gym.grounding.config import MappingConfig
 from founder_gym.grounding.train import (
+    WM_STEP_KEY,
+    check_world_model_step,
     fit,
     load_trained,
     paired_states,
@@ -45,6 +47,7 @@ class WMClipMethod(RewardMethod):
 
     def pretrain(self, ctx: PretrainContext) -> None:
         out = ctx.wm.reverse(ctx.vlm_identity)
+        check_world_model_step(out, ctx.wm.root)  # before a finished stage is reused
         if not stage_done(out, ctx.mapping.steps):
             train_reverse(
                 ctx.wm.root,
@@ -72,6 +75,7 @@ def train_reverse(
     """Train WM-CLIP's reverse map R(z) -> e (MSE) on a world-model run (``dataset``: the
     run's, already open). Returns the held-out mean cosine."""
     out = WorldModelRun(run).reverse(vlm_identity)
+    check_world_model_step(out, run)
     config = stage_config(out, resume, config, MappingConfig)
     states, embed, frames, _ = paired_states(run, vlm_identity, dataset)
     train_rows, held_rows, _, _ = split_train_held(states, config.holdout_every, frames - 1)
@@ -89,6 +93,7 @@ def train_reverse(
         "vlm": vlm_identity,
         "embed_dim": int(embed.shape[1]),
         "feat_size": states.feat_size,
+        WM_STEP_KEY: int(read_state(run)["step"]),
         "config": asdict(config),
     }
     fit(module, batch_loss, out, meta, config, resume, "reverse map", progress)
@@ -103,8 +108,10 @@ def train_reverse(
 
 def load_reverse(run: str | Path, vlm_identity: str) -> ReverseMap:
     """The trained WM-CLIP reverse map of a run for a VLM (raises CheckpointError)."""
+    out = WorldModelRun(run).reverse(vlm_identity)
+    check_world_model_step(out, run)
     return load_trained(
-        WorldModelRun(run).reverse(vlm_identity),
+        out,
         lambda m, c: ReverseMap(int(m["feat_size"]), int(m["embed_dim"]), c),
         f"no WM-CLIP reverse map for {vlm_identity} in {run}",
         MappingConfig,

@@ -9,7 +9,7 @@ the same budgets: ``stage_steps`` for the model-based ones (one ``behavior`` bud
 ``td3_steps`` / ``hilp_steps`` for the model-free ones.
 
 Presets: ``tiny`` (the toy task in tests, seconds to minutes), ``small`` (2 CPU cores: a
-domain within a session), ``paper`` (the paper's budgets, for a GPU).
+domain in about 8-10 core-hours, resumable across sessions), ``paper`` (the paper's budgets, for a GPU).
 """
 
 from __future__ import annotations
@@ -69,8 +69,11 @@ class StudyConfig:
     seeds: tuple[int, ...] = (0, 1)
     episodes: int = 10
     preset: str = "small"
+    # 3000 world-model steps (about 40 min on 2 cores): at 1000 the cheetah world model was
+    # still learning fast and a prompt's outcome depended on the behaviour seed; at 3000
+    # stand held on every seed (results/issue19/README.md, twelfth session).
     stage_steps: dict[str, int] = field(
-        default_factory=lambda: {"wm": 1000, "mapping": 1500, "distance": 1000, "behavior": 600}
+        default_factory=lambda: {"wm": 3000, "mapping": 1500, "distance": 1000, "behavior": 600}
     )
     recipe: str | None = None
     dataset: str | None = None
@@ -160,7 +163,7 @@ PRESETS: dict[str, dict] = {
         },
         "reward_eval": False,
     },
-    # 2 CPU cores: the budgets of experiments/cheetah_small.sh for every domain.
+    # 2 CPU cores: StudyConfig's own budgets (world model 3000 steps, behaviour 600).
     "small": {},
     # The paper's budgets (a GPU): the stages' own paper presets.
     "paper": {"preset": "paper", "stage_steps": {}, "td3_steps": 500_000, "hilp_steps": 500_000},
