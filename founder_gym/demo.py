@@ -35,7 +35,7 @@ from founder_gym.vlm.evaluate import PARAPHRASES
 # ``wm=3000 mapping=1500 distance=1000`` on cpu-small-cheetah-v0; its pretraining.json).
 SHIPPED_PRETRAINING = Path(__file__).parent / "pretrained" / "cheetah-small"
 # Behaviour budgets; the pretraining budgets are the bundle's (or, from scratch, these).
-DEMO_STAGE_STEPS = {"behavior": 600, "universal": 1200}
+DEMO_STAGE_STEPS = {"behavior": 1200, "universal": 1200}
 FROM_SCRATCH_STAGE_STEPS = {"wm": 1000, "mapping": 1500, "distance": 1000}
 # Prompts in no task table's wording, answered zero-shot by the universal policy: (prompt,
 # the task whose ground-truth reward scores it). The VLM evaluation's fixed paraphrase of
