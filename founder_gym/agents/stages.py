@@ -142,16 +142,14 @@ def pretrain_grounding(
     distance D (a reward method adds its own afterwards). With data-parallel ranks, rank 0
     alone encodes, embeds and fits the aligner (files the others then read); all ranks
     train the mapping and the distance together."""
-    from founder_gym.grounding.train import check_world_model_step, train_distance, train_mapping
+    from founder_gym.grounding.train import grounding_done, train_distance, train_mapping
 
     wm = layout.world_model(kind)
     if distributed.is_main():
         _encode_embed_align(layout, wm, dataset, vlm, config, progress)
     distributed.barrier()
     target = wm.mapping(vlm.identity)
-    if "mapping" in stages:
-        check_world_model_step(target, wm.root)  # before a finished stage is reused
-    if "mapping" in stages and not stage_done(target, config.mapping.steps):
+    if "mapping" in stages and not grounding_done(target, wm.root, config.mapping.steps):
         train_mapping(
             wm.root,
             vlm.identity,
@@ -161,9 +159,7 @@ def pretrain_grounding(
             dataset=dataset,
         )
     target = wm.distance()
-    if "distance" in stages:
-        check_world_model_step(target, wm.root)
-    if "distance" in stages and not stage_done(target, config.distance.steps):
+    if "distance" in stages and not grounding_done(target, wm.root, config.distance.steps):
         train_distance(
             wm.root,
             config.distance,

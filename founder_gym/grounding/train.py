@@ -44,6 +44,7 @@ from founder_gym.common.training_state import (
     WEIGHTS_FILE,
     read_run_config,
     read_state,
+    stage_done,
     write_run_config,
 )
 from founder_gym.data.dataset import OfflineDataset
@@ -102,6 +103,18 @@ def check_world_model_step(out: Path, run: str | Path) -> None:
             f"at step {current}: its states are not this model's; remove {out} to train it "
             "again, or train the world model further in another run directory"
         )
+
+
+def world_model_record(run: str | Path) -> dict[str, int]:
+    """The ``{WM_STEP_KEY: step}`` entry of a grounding stage's ``config.json``."""
+    return {WM_STEP_KEY: int(read_state(run)["step"])}
+
+
+def grounding_done(out: Path, run: str | Path, steps: int) -> bool:
+    """Whether the grounding stage in ``out`` has trained ``steps`` on ``run``'s world model
+    as it is now (:func:`check_world_model_step` raises when it trained on another step)."""
+    check_world_model_step(out, run)
+    return stage_done(out, steps)
 
 
 def fit(
@@ -240,7 +253,7 @@ def train_mapping(
         "kind": "mapping",
         "vlm": vlm_identity,
         "embed_dim": int(embed.shape[1]),
-        WM_STEP_KEY: int(read_state(run)["step"]),
+        **world_model_record(run),
         "config": asdict(config),
     }
     fit(module, batch_loss, out, meta, config, resume, "mapping", progress)
@@ -305,7 +318,7 @@ def train_distance(
     meta = {
         "kind": "distance",
         "feat_size": feat_size,
-        WM_STEP_KEY: int(read_state(run)["step"]),
+        **world_model_record(run),
         "config": asdict(config),
     }
     fit(module, batch_loss, out, meta, config, resume, "distance", progress)

@@ -20,19 +20,20 @@ import torch
 from founder_gym.behavior.learner import freeze
 from founder_gym.behavior.train import fixed_goal
 from founder_gym.common.run_layout import WorldModelRun
-from founder_gym.common.training_state import read_run_config, read_state, stage_done, stage_started
+from founder_gym.common.training_state import read_run_config, stage_started
 from founder_gym.data.dataset import OfflineDataset
 from founder_gym.grounding.config import MappingConfig
 from founder_gym.grounding.train import (
-    WM_STEP_KEY,
     check_world_model_step,
     fit,
+    grounding_done,
     load_distance,
     load_trained,
     paired_states,
     split_train_held,
     stage_config,
     train_distance,
+    world_model_record,
 )
 from founder_gym.methods.base import (
     GoalContext,
@@ -58,8 +59,7 @@ class GenRLMethod(RewardMethod):
 
     def pretrain(self, ctx: PretrainContext) -> None:
         out = ctx.wm.connector(ctx.vlm_identity)
-        check_world_model_step(out, ctx.wm.root)  # before a finished stage is reused
-        if not stage_done(out, ctx.mapping.steps):
+        if not grounding_done(out, ctx.wm.root, ctx.mapping.steps):
             train_connector(
                 ctx.wm.root,
                 ctx.vlm_identity,
@@ -71,8 +71,7 @@ class GenRLMethod(RewardMethod):
         if self.stoch_distance:
             stoch = replace(ctx.distance, stoch_only=True)
             out = ctx.wm.distance(stoch_only=True)
-            check_world_model_step(out, ctx.wm.root)
-            if not stage_done(out, stoch.steps):
+            if not grounding_done(out, ctx.wm.root, stoch.steps):
                 train_distance(ctx.wm.root, stoch, stage_started(out), ctx.progress, ctx.dataset)
 
     def objective(self, ctx: GoalContext) -> Objective:
@@ -136,7 +135,7 @@ def train_connector(
         "vlm": vlm_identity,
         "embed_dim": int(embed.shape[1]),
         "length": length,
-        WM_STEP_KEY: int(read_state(run)["step"]),
+        **world_model_record(run),
         "config": asdict(config),
     }
     fit(module, batch_loss, out, meta, config, resume, "connector", progress)

@@ -18,17 +18,18 @@ import torch
 from founder_gym.behavior.learner import freeze
 from founder_gym.behavior.train import fixed_goal
 from founder_gym.common.run_layout import WorldModelRun
-from founder_gym.common.training_state import read_state, stage_done, stage_started
+from founder_gym.common.training_state import stage_started
 from founder_gym.data.dataset import OfflineDataset
 from founder_gym.grounding.config import MappingConfig
 from founder_gym.grounding.train import (
-    WM_STEP_KEY,
     check_world_model_step,
     fit,
+    grounding_done,
     load_trained,
     paired_states,
     split_train_held,
     stage_config,
+    world_model_record,
 )
 from founder_gym.methods.base import (
     GoalContext,
@@ -47,8 +48,7 @@ class WMClipMethod(RewardMethod):
 
     def pretrain(self, ctx: PretrainContext) -> None:
         out = ctx.wm.reverse(ctx.vlm_identity)
-        check_world_model_step(out, ctx.wm.root)  # before a finished stage is reused
-        if not stage_done(out, ctx.mapping.steps):
+        if not grounding_done(out, ctx.wm.root, ctx.mapping.steps):
             train_reverse(
                 ctx.wm.root,
                 ctx.vlm_identity,
@@ -93,7 +93,7 @@ def train_reverse(
         "vlm": vlm_identity,
         "embed_dim": int(embed.shape[1]),
         "feat_size": states.feat_size,
-        WM_STEP_KEY: int(read_state(run)["step"]),
+        **world_model_record(run),
         "config": asdict(config),
     }
     fit(module, batch_loss, out, meta, config, resume, "reverse map", progress)
