@@ -134,3 +134,12 @@ def test_a_tiny_reach_study_runs_resumes_and_writes_its_results(tmp_path, capsys
     assert "| reach-top-left |" in first and "intro" in first
     update_readme(readme, tmp_path / "results")
     assert readme.read_text() == first
+    # between sessions: --report writes what is done and lists the rest as pending
+    (root / "agents" / "random" / "eval" / "reach-top-left-v0-seed0.json").unlink()
+    assert main([*args, "--report"]) == 0
+    study = json.loads((out / "study.json").read_text())
+    assert study["incomplete"]["pending"] == ["evaluate random reach-top-left"]
+    assert "--report" not in study["command"]
+    assert "random" not in json.loads((out / "comparison.json").read_text())["methods"]
+    update_readme(readme, tmp_path / "results")
+    assert "Partial: 1 job still to run" in readme.read_text()

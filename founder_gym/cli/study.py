@@ -37,6 +37,11 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--root", help="study folder (default runs/study/DOMAIN)")
     p.add_argument("--out", help="results folder (default results/DOMAIN)")
     p.add_argument("--plan", action="store_true", help="print the jobs and what is done; run none")
+    p.add_argument(
+        "--report",
+        action="store_true",
+        help="write the results from the jobs done so far (the rest listed as pending); run none",
+    )
     p.set_defaults(func=_study)
 
     q = sub.add_parser("readme-tables", help="rewrite the README's result tables from results/")
@@ -82,8 +87,12 @@ def _study(args: argparse.Namespace, console: Console) -> int:
             )
             console.print(f"[{mark}] {job.name}", markup=False, highlight=False)
         return 0
-    command = "founder-gym " + " ".join(shlex.quote(a) for a in args.argv)
-    summary, results = run_study(config, args.root, args.out, command)
+    # the command that runs (or continues) the study, also when this call only reports
+    command = "founder-gym " + " ".join(shlex.quote(a) for a in args.argv if a != "--report")
+    summary, results = run_study(config, args.root, args.out, command, run=not args.report)
+    if args.report:
+        console.print(f"wrote {results} from the jobs done so far; ran none")
+        return 0
     console.print(
         f"{len(summary.ran)} jobs ran, {len(summary.kept)} were done before; wrote {results}"
     )

@@ -25,13 +25,22 @@ def run_study(
     out: str | Path | None = None,
     command: str = "",
     progress: bool = True,
+    run: bool = True,
 ) -> tuple[RunSummary, Path]:
     """Run (or continue) ``config``'s study in ``root`` (default ``runs/study/{domain}``) and
-    write its results to ``out`` (default ``results/{domain}``)."""
+    write its results to ``out`` (default ``results/{domain}``).
+
+    With ``run=False`` no job runs: the results are written from the jobs done so far, and
+    ``study.json`` lists the others as pending (a study that spans sessions, reported
+    between them)."""
     layout = StudyLayout(Path(root) if root else Path("runs/study") / config.domain)
     layout.root.mkdir(parents=True, exist_ok=True)
     (layout.root / "study_config.json").write_text(json.dumps(config.to_json(), indent=1))
-    summary = run_jobs(plan_study(config, layout), layout.root, config.jobs, progress=progress)
+    summary = (
+        run_jobs(plan_study(config, layout), layout.root, config.jobs, progress=progress)
+        if run
+        else RunSummary()
+    )
     results = write_results(
         config, layout, Path(out) if out else Path("results") / config.domain, command, summary
     )

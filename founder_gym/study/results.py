@@ -23,7 +23,7 @@ from typing import Any
 
 from founder_gym.common.precision import cpu_model
 from founder_gym.study.config import StudyConfig
-from founder_gym.study.plan import StudyLayout, video_prompts
+from founder_gym.study.plan import StudyLayout, plan_study, video_prompts
 from founder_gym.study.runner import JOBS_LOG, RunSummary
 
 README_BEGIN = "<!-- study:{domain} -->"
@@ -62,7 +62,8 @@ def write_results(
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    agents = sorted(p for p in layout.agents.iterdir() if (p / "eval").is_dir())
+    found = layout.agents.iterdir() if layout.agents.is_dir() else ()
+    agents = sorted(p for p in found if (p / "eval").is_dir())
     evals_dir = out / "evals"
     shutil.rmtree(evals_dir, ignore_errors=True)
     for agent in agents:
@@ -87,6 +88,8 @@ def write_results(
         (out / "video_prompts.json").write_text(json.dumps(videos, indent=2) + "\n")
         (out / "video_prompts.md").write_text(video_markdown(videos) + "\n")
     times = _wall_times(layout.root)
+    # jobs with done files still missing: a study that spans sessions is reported partial
+    pending = [j.name for j in plan_study(config, layout) if j.done and not j.is_done()]
     record: dict[str, Any] = {
         "command": command,
         "commit": _commit(),
@@ -97,7 +100,11 @@ def write_results(
         "agents": [a.name for a in agents],
         "reward_eval": copied,
         "wall_seconds": {"total": round(sum(times.values()), 1), "jobs": times},
-        "incomplete": {"failed": sorted(summary.failed), "blocked": sorted(summary.blocked)},
+        "incomplete": {
+            "failed": sorted(summary.failed),
+            "blocked": sorted(summary.blocked),
+            "pending": pending,
+        },
     }
     (out / "study.json").write_text(json.dumps(record, indent=2) + "\n")
     return out
@@ -167,11 +174,18 @@ def readme_block(domain: str, results: Path) -> str:
     table = (results / "comparison.md").read_text().strip()
     minutes = study["wall_seconds"]["total"] / 60
     commit = (study.get("commit") or "unknown")[:10]
+    pending = study.get("incomplete", {}).get("pending", [])
+    partial = (
+        f" **Partial: {len(pending)} job{'s' if len(pending) != 1 else ''} still to run**"
+        " (listed in `study.json`)."
+        if pending
+        else ""
+    )
     lines = [
         README_BEGIN.format(domain=domain),
         f"**{domain}** (normalized score, mean +- std over seeds; `{results}/comparison.json`,"
         f" made by `{study['command']}` at commit {commit}, {minutes:.0f} min of jobs on "
-        f"{study['cpu']}):",
+        f"{study['cpu']}).{partial}",
         "",
         table,
         README_END.format(domain=domain),
