@@ -143,3 +143,52 @@ def test_a_tiny_reach_study_runs_resumes_and_writes_its_results(tmp_path, capsys
     assert "random" not in json.loads((out / "comparison.json").read_text())["methods"]
     update_readme(readme, tmp_path / "results")
     assert "Partial: 1 job still to run" in readme.read_text()
+
+
+STOPPED_STUDY = """
+import os, subprocess, sys
+from pathlib import Path
+from founder_gym.study import runner
+from founder_gym.study.plan import Job
+
+root, pid_file = Path(sys.argv[1]), sys.argv[2]
+real_popen = subprocess.Popen
+child = f"import os, time; open({pid_file!r}, 'w').write(str(os.getpid())); time.sleep(120)"
+
+
+def long_job(command, **kwargs):  # every job is a process that sleeps two minutes
+    return real_popen([sys.executable, "-c", child], **kwargs)
+
+
+runner.subprocess.Popen = long_job
+runner.run_jobs([Job("long", ("x",), (root / "never",))], root, progress=False)
+"""
+
+
+def test_a_study_stopped_with_sigterm_stops_its_running_jobs(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    pid_file = tmp_path / "child.pid"
+    study = subprocess.Popen(
+        [sys.executable, "-c", STOPPED_STUDY, str(tmp_path / "study"), str(pid_file)]
+    )
+    deadline = time.monotonic() + 60
+    while not (pid_file.is_file() and pid_file.read_text()) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    child = int(pid_file.read_text())
+    study.send_signal(signal.SIGTERM)
+    assert study.wait(timeout=30) == 128 + signal.SIGTERM
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline:
+        try:
+            os.kill(child, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.1)
+    else:
+        os.kill(child, signal.SIGKILL)
+        raise AssertionError(f"the study's job {child} outlived the study")

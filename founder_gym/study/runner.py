@@ -4,15 +4,18 @@
 A job whose ``done`` files exist is kept, not rerun, so a stopped study continues where it
 left off when the same command is run again. A job that fails (non-zero exit) is reported
 with its log; the jobs that wait for it are left out, every other job still runs. Each
-ended job appends a line to ``ROOT/jobs.jsonl`` (name, status, seconds).
+ended job appends a line to ``ROOT/jobs.jsonl`` (name, status, seconds). A study stopped
+by Ctrl-C or SIGTERM stops its running jobs too (their checkpoints let them resume).
 """
 
 from __future__ import annotations
 
 import json
 import os
+import signal
 import subprocess
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,6 +27,7 @@ from founder_gym.study.plan import Job, check_plan
 JOBS_LOG = "jobs.jsonl"
 POLL_S = 0.2
 THREAD_VARIABLES = ("OMP_NUM_THREADS", "MKL_NUM_THREADS")
+STOP_WAIT_S = 10.0  # a stopped study waits this long for each job to end, then kills it
 
 
 @dataclass
@@ -41,6 +45,10 @@ class RunSummary:
     @property
     def ok(self) -> bool:
         return not self.failed and not self.blocked
+
+
+def _raise_on_term(signum: int, frame: object) -> None:
+    raise SystemExit(128 + signum)
 
 
 def _log_name(job: Job) -> str:
@@ -90,6 +98,10 @@ def run_jobs(
     waiting = list(jobs)
     running: dict[str, tuple[Job, subprocess.Popen, Path, float]] = {}
     bar = tqdm(total=len(jobs), desc="study", unit="job", disable=not progress)
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        # SIGTERM ends the study like Ctrl-C: through the ``finally`` that stops the jobs
+        previous = signal.signal(signal.SIGTERM, _raise_on_term)
 
     def record(job: Job, status: str, seconds: float) -> None:
         with (root / JOBS_LOG).open("a") as out:
@@ -149,5 +161,12 @@ def run_jobs(
     finally:
         for _, proc, *_ in running.values():  # interrupted: stop the children
             proc.terminate()
+        for _, proc, *_ in running.values():
+            try:
+                proc.wait(timeout=STOP_WAIT_S)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
         bar.close()
     return summary
