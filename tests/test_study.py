@@ -117,6 +117,8 @@ def test_a_tiny_reach_study_runs_resumes_and_writes_its_results(tmp_path, capsys
         f"evals/{agent}/reach-top-left-v0-seed0.json"
         for agent in ("random", "temporal_distance-reach-top-left-seed0", "universal-seed0")
     ]
+    committed = json.loads((out / evals[0]).read_text())
+    assert "rewards" not in committed and committed["returns"]  # per-step rewards left out
     study = json.loads((out / "study.json").read_text())
     assert study["command"].startswith("founder-gym study reach --preset tiny")
     assert study["wall_seconds"]["total"] > 0 and not study["incomplete"]["failed"]

@@ -6,7 +6,7 @@
                                      over seeds), the `founder-gym compare` table
     reward_eval/{task}.md / .json    the reward-consistency table (the paper's Table 3)
     video_prompts.md / .json         each prompt-set video's policies on the tasks it targets
-    evals/{agent}/{task}-v0-seed0.json   each agent's evaluation
+    evals/{agent}/{task}-v0-seed0.json   each agent's evaluation (less its per-step rewards)
     study.json                       the command, commit, config, machine, wall times
 
 :func:`update_readme` rewrites the README's result tables from those files.
@@ -53,6 +53,15 @@ def _wall_times(root: Path) -> dict[str, float]:
     return times
 
 
+def _compact(path: Path) -> dict[str, Any]:
+    """An evaluation without its per-step rewards (about 95% of the file; the episode
+    returns stay), which stay in the study folder at ``per_step_rewards``."""
+    record = json.loads(path.read_text())
+    if record.pop("rewards", None) is not None:
+        record["per_step_rewards"] = str(path)
+    return record
+
+
 def write_results(
     config: StudyConfig, layout: StudyLayout, out: str | Path, command: str, summary: RunSummary
 ) -> Path:
@@ -69,7 +78,7 @@ def write_results(
     for agent in agents:
         for path in sorted((agent / "eval").glob("*.json")):
             (evals_dir / agent.name).mkdir(parents=True, exist_ok=True)
-            shutil.copy2(path, evals_dir / agent.name / path.name)
+            (evals_dir / agent.name / path.name).write_text(json.dumps(_compact(path)) + "\n")
     result = comparison(agents, list(config.task_names))
     (out / "comparison.md").write_text(to_markdown(result) + "\n")
     (out / "comparison.json").write_text(json.dumps(result, indent=2) + "\n")
