@@ -97,8 +97,14 @@ def write_results(
         (out / "video_prompts.json").write_text(json.dumps(videos, indent=2) + "\n")
         (out / "video_prompts.md").write_text(video_markdown(videos) + "\n")
     times = _wall_times(layout.root)
-    # jobs with done files still missing: a study that spans sessions is reported partial
-    pending = [j.name for j in plan_study(config, layout) if j.done and not j.is_done()]
+    # jobs not yet tried (done files missing; failed and blocked ones are listed apart): a
+    # study that spans sessions is reported partial
+    tried = set(summary.failed) | set(summary.blocked)
+    pending = [
+        j.name
+        for j in plan_study(config, layout)
+        if j.done and not j.is_done() and j.name not in tried
+    ]
     record: dict[str, Any] = {
         "command": command,
         "commit": _commit(),
