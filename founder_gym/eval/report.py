@@ -213,9 +213,14 @@ def _goals(run: Path, agents: list[Path], base: Path, pictures: Path, vlm: Any) 
         "",
     ]
     drawn = 0
+    seen: set[tuple[str, str]] = set()  # a prompt shared by many agents is drawn once
     for agent in agents:
         recorded = ((_read_json(agent / "agent.json") or {}).get("vlm") or {}).get("name")
         for prompt in _evaluated_prompts(agent):
+            key = (prompt, str(vlm if vlm is not None else recorded))
+            if key in seen:
+                continue
+            seen.add(key)
             out = pictures / f"goal-{prompt_key(prompt)}.png"
             try:
                 ground_picture(run, prompt, out, vlm=vlm if vlm is not None else recorded)

@@ -7,6 +7,8 @@
     reward_eval/{task}.md / .json    the reward-consistency table (the paper's Table 3)
     video_prompts.md / .json         each prompt-set video's policies on the tasks it targets
     evals/{agent}/{task}-v0-seed0.json   each agent's evaluation (less its per-step rewards)
+    goals/goal-{prompt}.png / .json  each prompt's goal picture from the study's report
+                                     (z_g decoded, its heads, the nearest dataset frames)
     study.json                       the command, commit, config, machine, wall times
 
 :func:`update_readme` rewrites the README's result tables from those files.
@@ -62,6 +64,21 @@ def _compact(path: Path) -> dict[str, Any]:
     return record
 
 
+def _copy_goals(layout: StudyLayout, out: Path) -> list[str]:
+    """Copy the report's goal pictures (and their records) to ``out``; returns the PNGs'
+    names (none before the study's report job has run)."""
+    from founder_gym.common.run_layout import RunLayout
+
+    pictures = sorted(RunLayout(layout.run).report_pictures.glob("goal-*.png"))
+    shutil.rmtree(out, ignore_errors=True)
+    for picture in pictures:
+        out.mkdir(parents=True, exist_ok=True)
+        for source in (picture, picture.with_suffix(".json")):
+            if source.is_file():
+                shutil.copy2(source, out / source.name)
+    return [p.name for p in pictures]
+
+
 def write_results(
     config: StudyConfig, layout: StudyLayout, out: str | Path, command: str, summary: RunSummary
 ) -> Path:
@@ -92,6 +109,7 @@ def write_results(
                 (out / "reward_eval").mkdir(exist_ok=True)
                 shutil.copy2(source, out / "reward_eval" / source.name)
                 copied.append(source.name)
+    goals = _copy_goals(layout, out / "goals")
     videos = video_table(config, layout)
     if videos["rows"]:
         (out / "video_prompts.json").write_text(json.dumps(videos, indent=2) + "\n")
@@ -114,6 +132,7 @@ def write_results(
         "dataset": str(config.dataset_dir),
         "agents": [a.name for a in agents],
         "reward_eval": copied,
+        "goals": goals,
         "wall_seconds": {"total": round(sum(times.values()), 1), "jobs": times},
         "incomplete": {
             "failed": sorted(summary.failed),
