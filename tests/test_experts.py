@@ -20,7 +20,7 @@ from founder_gym.cli.main import main
 from founder_gym.common.errors import CheckpointError
 from founder_gym.data.collect import ExpertSource, collect
 from founder_gym.data.dataset import OfflineDataset
-from founder_gym.data.inspect import expert_coverage
+from founder_gym.data.inspect import expert_coverage, task_scores
 from founder_gym.data.recipes import Part
 from founder_gym.data.storage import steps_by_source
 from founder_gym.experts.config import ExpertConfig, preset
@@ -291,9 +291,19 @@ def test_a_dataset_recorded_from_the_shipped_experts(tmp_path, capsys):
     assert shipped_path("walker-walk").exists(), "the walker-walk expert ships with the package"
     out = tmp_path / "ds"
     collect("walker", [Part("expert", "walker-walk", 1000)], out, progress=False)
-    (row,) = expert_coverage(OfflineDataset(out))
+    data = OfflineDataset(out)
+    (row,) = expert_coverage(data)
     assert row["task"] == "walker-walk" and row["episodes"] == 2
     assert row["best"] > 0.6  # a walking expert, even at its early stage with noise
+    # every task of the domain is scored on the walk data, not only the walk
+    scores = {r["task"]: r for r in task_scores(data)}
+    assert {r["source"] for r in scores.values()} == {"expert/walker-walk"}
+    assert {"walker-stand", "walker-walk", "walker-run"} <= set(scores)
+    assert scores["walker-walk"]["mean"] == pytest.approx(row["mean"])
+    assert scores["walker-run"]["best"] < scores["walker-walk"]["best"]  # a walk is a slow run
+    assert main(["dataset", "info", str(out), "--json", str(tmp_path / "scores.json")]) == 0
+    written = json.loads((tmp_path / "scores.json").read_text())["task_scores"]
+    assert written == task_scores(data)
     assert main(["expert", "list"]) == 0
     assert "walker-walk-final" in capsys.readouterr().out
 

@@ -47,6 +47,7 @@ def _add_dataset(sub: argparse._SubParsersAction) -> None:
     dsub = p.add_subparsers(dest="dataset_command", required=True)
     q = dsub.add_parser("info", help="episodes, steps, sources, action statistics, disk size")
     q.add_argument("dir")
+    q.add_argument("--json", help="also write every task's score per source part to this JSON file")
     q.set_defaults(func=_info)
     q = dsub.add_parser("view", help="a GIF grid of random episodes")
     q.add_argument("dir")
@@ -130,10 +131,18 @@ def _log_collection(out: Path, args: argparse.Namespace, report: object) -> None
 
 def _info(args: argparse.Namespace, console: Console) -> int:
     from founder_gym.data.dataset import OfflineDataset
-    from founder_gym.data.inspect import info_tables
+    from founder_gym.data.inspect import info_tables, task_scores
 
-    for table in info_tables(OfflineDataset(args.dir)):
+    dataset = OfflineDataset(args.dir)
+    for table in info_tables(dataset):
         console.print(table)
+    if args.json:
+        import json
+
+        record = {"dataset": str(args.dir), "task_scores": task_scores(dataset)}
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(record, indent=2) + "\n")
+        console.print(f"wrote {args.json}")
     return 0
 
 

@@ -57,6 +57,9 @@ def info_tables(dataset: OfflineDataset) -> list[Table]:
     coverage = expert_coverage(dataset)
     if coverage:
         tables.append(coverage_table(coverage))
+    scores = task_scores(dataset)
+    if scores:
+        tables.append(task_scores_table(scores))
     return tables
 
 
@@ -71,7 +74,7 @@ def expert_coverage(dataset: OfflineDataset, best: float = BEST_FRACTION) -> lis
     Returns:
         ``[{"task", "episodes", "metric", "mean", "best"}]``, sorted by task.
     """
-    from founder_gym.tasks import get_task, normalized_score
+    from founder_gym.tasks import get_task
 
     scores: dict[str, list[float]] = {}
     for i in range(len(dataset)):
@@ -79,12 +82,9 @@ def expert_coverage(dataset: OfflineDataset, best: float = BEST_FRACTION) -> lis
         if src.get("policy") != "expert":
             continue
         task = src["task"]
-        privileged = dataset.privileged(i)
-        if get_task(task).metric == "success":
-            value = float(np.any(privileged[f"success/{task}"]))
-        else:
-            value = normalized_score(task, float(np.sum(privileged[f"reward/{task}"])))
-        scores.setdefault(task, []).append(value)
+        value = _score(task, dataset.privileged(i))
+        if value is not None:
+            scores.setdefault(task, []).append(value)
     rows = []
     for task, values in sorted(scores.items()):
         top = np.sort(values)[::-1][: max(1, round(best * len(values)))]
@@ -98,6 +98,69 @@ def expert_coverage(dataset: OfflineDataset, best: float = BEST_FRACTION) -> lis
             }
         )
     return rows
+
+
+def _score(task: str, privileged: dict) -> float | None:
+    """Episode score on ``task`` (normalised return or success) from the stored privileged
+    rewards and successes; ``None`` where the episode stores neither for ``task``."""
+    from founder_gym.tasks import get_task, normalized_score
+
+    if get_task(task).metric == "success":
+        key = f"success/{task}"
+        return float(np.any(privileged[key])) if key in privileged else None
+    key = f"reward/{task}"
+    return normalized_score(task, float(np.sum(privileged[key]))) if key in privileged else None
+
+
+def task_scores(dataset: OfflineDataset, best: float = BEST_FRACTION) -> list[dict]:
+    """Every task's score on every source part: what the data shows of each task, including
+    the tasks no part was recorded for (a cheetah run gait is paid by cheetah-flip's reward).
+
+    Returns:
+        ``[{"source", "task", "episodes", "metric", "mean", "best", "max"}]``, one row per
+        (source part ``policy/task``, scored task), sorted; ``best`` is the mean of the
+        part's best ``best`` share of episodes.
+    """
+    from founder_gym.tasks import get_task
+
+    scores: dict[tuple[str, str], list[float]] = {}
+    for i in range(len(dataset)):
+        src = dataset.source(i)
+        part = f"{src.get('policy', '?')}/{src.get('task', '?')}"
+        privileged = dataset.privileged(i)
+        tasks = {k.split("/", 1)[1] for k in privileged if k.startswith(("reward/", "success/"))}
+        for task in tasks:
+            value = _score(task, privileged)
+            if value is not None:
+                scores.setdefault((part, task), []).append(value)
+    rows = []
+    for (part, task), values in sorted(scores.items()):
+        ordered = np.sort(values)[::-1]
+        rows.append(
+            {
+                "source": part,
+                "task": task,
+                "episodes": len(values),
+                "metric": get_task(task).metric,
+                "mean": float(np.mean(values)),
+                "best": float(np.mean(ordered[: max(1, round(best * len(values)))])),
+                "max": float(ordered[0]),
+            }
+        )
+    return rows
+
+
+def task_scores_table(rows: list[dict], best: float = BEST_FRACTION) -> Table:
+    """:func:`task_scores` as a table."""
+    table = Table(title="every task's score per source part (ground truth)")
+    for name in ("source", "task", "episodes", "metric", "mean", f"best {best:.0%}", "max"):
+        left = name in ("source", "task", "metric")
+        table.add_column(name, justify="left" if left else "right")
+    for r in rows:
+        metric = "normalized" if r["metric"] == "return" else "success"
+        values = (f"{r[k]:.2f}" for k in ("mean", "best", "max"))
+        table.add_row(r["source"], r["task"], str(r["episodes"]), metric, *values)
+    return table
 
 
 def coverage_table(rows: list[dict], best: float = BEST_FRACTION) -> Table:
