@@ -38,6 +38,9 @@ def test_a_cheetah_study_plans_every_method_task_and_seed(tmp_path):
         "baseline hilp cheetah-stand seed0",
     )
     assert "--pretrain-dir" in by_name["baseline hilp cheetah-run seed1"].argv
+    # HILP's first agent trains its shared pretraining alone; no TD3 agent waits for lanes
+    assert by_name["baseline hilp cheetah-stand seed0"].solo
+    assert not any(j.solo for j in jobs if j.name.startswith("baseline td3"))
     assert set(by_name["reward-eval cheetah-run"].after) == set(learnt)
     given = plan_study(study_preset("small", "cheetah", dataset="D"), StudyLayout(tmp_path))
     assert "collect" not in [j.name for j in given]

@@ -202,7 +202,10 @@ def plan_study(config: StudyConfig, layout: StudyLayout) -> list[Job]:
                 if kind == "hilp":
                     argv = (*argv, "--pretrain-dir", str(layout.hilp))
                 waits = start if first is None or kind == "td3" else (first,)
-                jobs.append(Job(name, argv, (out / f"{kind}.json",), waits, solo=first is None))
+                # HILP's first agent trains the shared pretraining with every core; TD3
+                # shares nothing, so no TD3 agent waits for the other lanes to empty
+                solo = first is None and kind == "hilp"
+                jobs.append(Job(name, argv, (out / f"{kind}.json",), waits, solo=solo))
                 jobs.append(_eval_job(out, task, config.episodes, name))
                 first = first or name
     jobs += _video_jobs(config, layout, learn, chain)
