@@ -1,0 +1,129 @@
+"""Is a FOUNDER miss the goal's or the distance's? The reward ``-D(z_t, z_g)`` scored on the
+dataset's episodes with the prompt's goal ``z_g = Q(e_g)`` and with oracle goals.
+
+The oracle goals are real posterior states of the dataset's best episodes for the task (by
+its privileged ground-truth return); the ``Q(clip)`` goals are the mapping's goals for the
+same steps' 8-frame clips, embedded by the VLM (the grounding without the text and its
+aligner). For each goal the script gives the Pearson correlation,
+over the chosen dataset episodes, between the per-episode mean of ``-D(z_t, goal)`` and the
+per-episode mean ground-truth reward (the ``Corr`` of ``reward-eval --dataset-episodes``):
+
+- high with an oracle goal but low with ``Q(e_g)``: the temporal distance could pay the
+  task, and the prompt's grounding is what misses;
+- low with every oracle goal too: no single goal state makes ``-D`` pay the task;
+- high with ``Q(clip)`` but low with ``Q(e_g)``: the text side (prompt embedding and
+  aligner) misses, not the mapping.
+
+Usage::
+
+    python experiments/oracle_goal.py --run runs/study/cheetah/run --task cheetah-run \
+        --out results/issue19/session14/oracle_goal_cheetah-run.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from founder_gym.agents import Founder
+from founder_gym.common.run_layout import RunLayout
+from founder_gym.data.dataset import OfflineDataset
+from founder_gym.eval.reward_eval import MethodReward, method_rewards, score_trajectory
+from founder_gym.grounding.states import state_features
+from founder_gym.grounding.train import load_mapping
+from founder_gym.tasks import get_task, normalized_score
+from founder_gym.vlm.embed import load_embeddings
+from founder_gym.worldmodel.checkpoint import load_world_model, read_run_config
+from founder_gym.worldmodel.encode import encode_episodes
+
+
+def pearson(true: list[np.ndarray], pseudo: list[np.ndarray]) -> float:
+    """Correlation of per-episode means."""
+    a = np.array([t.mean() for t in true])
+    b = np.array([p.mean() for p in pseudo])
+    return float(np.corrcoef(a, b)[0, 1])
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--run", required=True, help="a pretrained FOUNDER run")
+    parser.add_argument("--task", required=True)
+    parser.add_argument("--prompt", help="default: the task's")
+    parser.add_argument("--every", type=int, default=4, help="score every n-th episode")
+    parser.add_argument("--best", type=int, default=3, help="oracle episodes (best returns)")
+    parser.add_argument("--per-episode", type=int, default=4, help="oracle states per episode")
+    parser.add_argument("--out", required=True, help="JSON record")
+    args = parser.parse_args()
+    torch.set_grad_enabled(False)
+    layout = RunLayout(args.run)
+    wm = load_world_model(layout.wm.root)
+    dataset = OfflineDataset(read_run_config(layout.wm.root)["dataset"]["root"])
+    task = get_task(args.task).name
+    prompt = args.prompt or get_task(task).prompt
+    agent = Founder(dataset.domain, run_dir=args.run)
+    (grounded,), skipped = method_rewards(
+        args.run,
+        {"founder": wm},
+        agent.goal_embedding(prompt),
+        agent.vlm.identity,
+        agent.config(wm.config.image_size).behavior,
+        ["temporal_distance"],
+    )
+    if skipped:
+        raise SystemExit(f"{args.run}: FOUNDER's reward is not trained: {skipped}")
+    episodes = list(range(args.every - 1, len(dataset), args.every))
+    key = f"reward/{task}"
+    returns = [float(np.sum(dataset.privileged(i)[key])) for i in range(len(dataset))]
+    best = np.argsort(returns)[::-1][: args.best]
+    mapping = load_mapping(layout.wm.root, agent.vlm.identity)
+    clips = load_embeddings(dataset.root, agent.vlm.identity)
+    goals: list[tuple[str, str, torch.Tensor]] = [("grounded", "Q(e_g)", grounded.goal)]
+    for i in best:
+        states = encode_episodes(wm, dataset, [int(i)])[0]
+        feats = state_features(states["deter"], states["probs"].float(), sample=False)
+        steps = np.linspace(len(feats) // 4, len(feats) - 1, args.per_episode).astype(int)
+        source = dataset.source(int(i))
+        for s in steps:
+            name = f"episode {int(i)} ({source.get('policy')}/{source.get('task')}) step {s}"
+            goals.append(("oracle state", name, feats[s : s + 1]))
+            # the same step's 8-frame clip through the VLM and Q: the grounding without text
+            goals.append(("Q(clip)", name, mapping.goal(clips[int(i)][s : s + 1].float())))
+    true = [np.asarray(dataset.privileged(i)[key][1:], np.float64) for i in episodes]
+    scored = []  # each scored episode's (T + 1, F) posterior features, encoded once
+    for i in episodes:
+        states = encode_episodes(wm, dataset, [i])[0]
+        scored.append(state_features(states["deter"], states["probs"].float(), sample=False))
+    rows = []
+    for kind, name, goal in goals:
+        method = MethodReward("temporal_distance", grounded.reward, goal)
+        pseudo = [score_trajectory(method, feat) for feat in scored]
+        rows.append({"kind": kind, "goal": name, "corr": round(pearson(true, pseudo), 3)})
+        print(json.dumps(rows[-1]))
+    by_kind = {k: [r["corr"] for r in rows if r["kind"] == k] for k in ("oracle state", "Q(clip)")}
+    record = {
+        "run": args.run,
+        "task": task,
+        "prompt": prompt,
+        "episodes_scored": len(episodes),
+        "oracle_episodes": {
+            int(i): round(normalized_score(task, returns[int(i)]), 3) for i in best
+        },
+        "rows": rows,
+        "grounded_corr": rows[0]["corr"],
+        **{
+            f"{k}_corr_{stat}": float(f(v))
+            for k, v in by_kind.items()
+            for stat, f in (("median", np.median), ("max", np.max))
+        },
+    }
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text(json.dumps(record, indent=2) + "\n")
+    print(json.dumps({k: v for k, v in record.items() if k.endswith(("_corr", "median", "max"))}))
+
+
+if __name__ == "__main__":
+    main()
