@@ -33,19 +33,20 @@ from founder_gym.agents import Founder
 from founder_gym.common.run_layout import RunLayout
 from founder_gym.data.dataset import OfflineDataset
 from founder_gym.eval.reward_eval import MethodReward, method_rewards, score_trajectory
+from founder_gym.eval.reward_metrics import step_consistency
 from founder_gym.grounding.states import state_features
 from founder_gym.grounding.train import load_mapping
 from founder_gym.tasks import get_task, normalized_score
 from founder_gym.vlm.embed import load_embeddings
 from founder_gym.worldmodel.checkpoint import load_world_model, read_run_config
 from founder_gym.worldmodel.encode import encode_episodes
+from founder_gym.worldmodel.model import WorldModel
 
 
-def pearson(true: list[np.ndarray], pseudo: list[np.ndarray]) -> float:
-    """Correlation of per-episode means."""
-    a = np.array([t.mean() for t in true])
-    b = np.array([p.mean() for p in pseudo])
-    return float(np.corrcoef(a, b)[0, 1])
+def posterior_features(wm: WorldModel, dataset: OfflineDataset, episode: int) -> torch.Tensor:
+    """``(T + 1, F)`` posterior state features of one dataset episode (modes, no samples)."""
+    states = encode_episodes(wm, dataset, [episode])[0]
+    return state_features(states["deter"], states["probs"].float(), sample=False)
 
 
 def main() -> None:
@@ -83,8 +84,7 @@ def main() -> None:
     clips = load_embeddings(dataset.root, agent.vlm.identity)
     goals: list[tuple[str, str, torch.Tensor]] = [("grounded", "Q(e_g)", grounded.goal)]
     for i in best:
-        states = encode_episodes(wm, dataset, [int(i)])[0]
-        feats = state_features(states["deter"], states["probs"].float(), sample=False)
+        feats = posterior_features(wm, dataset, int(i))
         steps = np.linspace(len(feats) // 4, len(feats) - 1, args.per_episode).astype(int)
         source = dataset.source(int(i))
         for s in steps:
@@ -93,15 +93,13 @@ def main() -> None:
             # the same step's 8-frame clip through the VLM and Q: the grounding without text
             goals.append(("Q(clip)", name, mapping.goal(clips[int(i)][s : s + 1].float())))
     true = [np.asarray(dataset.privileged(i)[key][1:], np.float64) for i in episodes]
-    scored = []  # each scored episode's (T + 1, F) posterior features, encoded once
-    for i in episodes:
-        states = encode_episodes(wm, dataset, [i])[0]
-        scored.append(state_features(states["deter"], states["probs"].float(), sample=False))
+    scored = [posterior_features(wm, dataset, i) for i in episodes]  # encoded once
     rows = []
     for kind, name, goal in goals:
         method = MethodReward("temporal_distance", grounded.reward, goal)
         pseudo = [score_trajectory(method, feat) for feat in scored]
-        rows.append({"kind": kind, "goal": name, "corr": round(pearson(true, pseudo), 3)})
+        corr = step_consistency(true, pseudo).rank_corr  # the tables' Corr
+        rows.append({"kind": kind, "goal": name, "corr": round(corr, 3)})
         print(json.dumps(rows[-1]))
     by_kind = {k: [r["corr"] for r in rows if r["kind"] == k] for k in ("oracle state", "Q(clip)")}
     record = {
