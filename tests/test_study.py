@@ -41,7 +41,11 @@ def test_a_cheetah_study_plans_every_method_task_and_seed(tmp_path):
     # HILP's first agent trains its shared pretraining alone; no TD3 agent waits for lanes
     assert by_name["baseline hilp cheetah-stand seed0"].solo
     assert not any(j.solo for j in jobs if j.name.startswith("baseline td3"))
-    assert set(by_name["reward-eval cheetah-run"].after) == set(learnt)
+    # a task's reward-consistency table waits for that task's model-based agents only, and
+    # comes before the next task's agents (a study stopped between tasks leaves whole tasks)
+    run_agents = {f"learn {m} cheetah-run seed{s}" for m in config.methods for s in (0, 1)}
+    assert set(by_name["reward-eval cheetah-run"].after) == run_agents
+    assert names.index("reward-eval cheetah-run") < names.index("learn genrl cheetah-flip seed0")
     given = plan_study(study_preset("small", "cheetah", dataset="D"), StudyLayout(tmp_path))
     assert "collect" not in [j.name for j in given]
     assert default_tasks("kitchen") == tuple(f"kitchen-{t}" for t in
@@ -115,11 +119,13 @@ def test_a_tiny_reach_study_runs_resumes_and_writes_its_results(tmp_path, capsys
     for method in result["methods"]:
         assert result["cells"]["reach-top-left"][method]["seeds"] == 1
     assert (out / "comparison.png").stat().st_size > 0
-    evals = sorted(p.relative_to(out).as_posix() for p in (out / "evals").rglob("*.json"))
+    evals = sorted(p.relative_to(out).as_posix() for p in (out / "evals").rglob("*-v0-*.json"))
     assert evals == [
         f"evals/{agent}/reach-top-left-v0-seed0.json"
         for agent in ("random", "temporal_distance-reach-top-left-seed0", "universal-seed0")
     ]
+    markers = sorted(p.name for p in (out / "evals").glob("*/*.json") if "-v0-" not in p.name)
+    assert markers == ["agent.json", "agent.json", "random.json"]  # each agent's metadata
     committed = json.loads((out / evals[0]).read_text())
     assert "rewards" not in committed and committed["returns"]  # per-step rewards left out
     study = json.loads((out / "study.json").read_text())
@@ -151,6 +157,39 @@ def test_a_tiny_reach_study_runs_resumes_and_writes_its_results(tmp_path, capsys
     assert "random" not in json.loads((out / "comparison.json").read_text())["methods"]
     update_readme(readme, tmp_path / "results")
     assert "Partial: 1 job still to run" in readme.read_text()
+    _restore_a_lost_study(args, root, out, data, capsys)
+
+
+def _restore_a_lost_study(args, root, out, data, capsys):
+    """The study folder is lost: ``--restore`` copies the committed agents back, except the
+    first agent's (its job trains the shared stages), and only for the same config and
+    dataset content."""
+    import shutil
+
+    committed = json.loads((out / "study.json").read_text())
+    assert committed["dataset_digest"]["steps"] == 600
+    assert (out / "evals" / "universal-seed0" / "agent.json").is_file()  # its metadata
+    shutil.rmtree(root)
+    capsys.readouterr()
+    assert main([*args, "--restore", "--report"]) == 0
+    said = capsys.readouterr().out
+    assert "restored 1 agents" in said and "trains shared stages alone" in said, said
+    assert main([*args, "--plan"]) == 0
+    plan = dict(line.split("] ", 1)[::-1] for line in capsys.readouterr().out.splitlines())
+    assert plan["learn universal seed0"] == "[done"
+    assert plan["evaluate universal-seed0 reach-top-left"] == "[done"
+    assert plan["learn temporal_distance reach-top-left seed0"] == "[solo"
+    study = json.loads((out / "study.json").read_text())
+    assert study["restored"] == ["universal-seed0"]
+    assert "learn universal seed0" in study["wall_seconds"]["jobs"]  # its committed time
+    assert "FOUNDER (universal)" in json.loads((out / "comparison.json").read_text())["methods"]
+    # another config or another dataset's content is refused, naming it
+    assert main([*args, "--episodes", "3", "--restore", "--report"]) == 2
+    assert "['episodes']" in capsys.readouterr().out
+    shutil.rmtree(data)
+    collect("reach", [Part("random", "reach-center", 600)], data, seed=1, progress=False)
+    assert main([*args, "--restore", "--report"]) == 2
+    assert "content digest" in capsys.readouterr().out
 
 
 STOPPED_STUDY = """
@@ -200,3 +239,38 @@ def test_a_study_stopped_with_sigterm_stops_its_running_jobs(tmp_path):
     else:
         os.kill(child, signal.SIGKILL)
         raise AssertionError(f"the study's job {child} outlived the study")
+
+
+class _QuickJob:
+    """A stand-in for a job's process: it ends (exit 0) after ``polls`` polls."""
+
+    def __init__(self, polls: int) -> None:
+        self.polls, self.returncode = polls, None
+
+    def poll(self) -> int | None:
+        self.polls -= 1
+        if self.polls <= 0:
+            self.returncode = 0
+        return self.returncode
+
+    def terminate(self) -> None: ...
+
+    def wait(self, timeout: float | None = None) -> int:
+        return 0
+
+
+def test_a_solo_job_that_may_start_is_not_starved_by_the_jobs_after_it(tmp_path, monkeypatch):
+    from founder_gym.study import runner
+
+    started = []
+
+    def start(command, **kwargs):
+        started.append(command[-1])
+        return _QuickJob(3)
+
+    monkeypatch.setattr(runner.subprocess, "Popen", start)
+    jobs = [Job("a", ("a",)), Job("solo", ("solo",), solo=True), Job("b", ("b",))]
+    summary = runner.run_jobs(jobs, tmp_path, parallel=2, progress=False)
+    # "b" could have taken the free lane beside "a", but the solo job listed before it waits
+    # for the lanes to empty, and "b" waits behind it
+    assert started == ["a", "solo", "b"] and summary.ok

@@ -36,6 +36,12 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--root", help="study folder (default runs/study/DOMAIN)")
     p.add_argument("--out", help="results folder (default results/DOMAIN)")
+    p.add_argument(
+        "--restore",
+        action="store_true",
+        help="first copy the agents committed in --out back into a study folder that lost "
+        "them (same config and dataset content; their jobs are then done)",
+    )
     p.add_argument("--plan", action="store_true", help="print the jobs and what is done; run none")
     p.add_argument(
         "--report",
@@ -57,6 +63,7 @@ def _study(args: argparse.Namespace, console: Console) -> int:
     from founder_gym.study import run_study
     from founder_gym.study.config import study_preset
     from founder_gym.study.plan import StudyLayout, plan_study
+    from founder_gym.study.restore import RestoreError
 
     config = study_preset(
         args.preset,
@@ -88,8 +95,22 @@ def _study(args: argparse.Namespace, console: Console) -> int:
             console.print(f"[{mark}] {job.name}", markup=False, highlight=False)
         return 0
     # the command that runs (or continues) the study, also when this call only reports
-    command = "founder-gym " + " ".join(shlex.quote(a) for a in args.argv if a != "--report")
-    summary, results = run_study(config, args.root, args.out, command, run=not args.report)
+    dropped = ("--report", "--restore")
+    command = "founder-gym " + " ".join(shlex.quote(a) for a in args.argv if a not in dropped)
+    say = lambda line: console.print(line, markup=False, highlight=False)  # noqa: E731
+    try:
+        summary, results = run_study(
+            config,
+            args.root,
+            args.out,
+            command,
+            run=not args.report,
+            restore=args.restore,
+            say=say,
+        )
+    except RestoreError as error:
+        console.print(f"[red]cannot restore: {error}[/red]")
+        return 2
     if args.report:
         console.print(f"wrote {results} from the jobs done so far; ran none")
         return 0

@@ -221,6 +221,24 @@ class OfflineDataset:
         stat = path.stat()
         return f"{int(self.lengths[index])}:{stat.st_size}:{stat.st_mtime_ns}"
 
+    def content_digest(self) -> dict[str, Any]:
+        """What identifies the dataset's content, not its files: episodes, steps and a
+        SHA-256 over the set of episodes (each one's length, source and taken actions; the
+        pixels follow from them), whatever their order (collection workers write episodes
+        in the order they end). Two collections of one recipe with the same seeds give the
+        same digest; results made from one dataset are checked against it."""
+        import hashlib
+
+        episodes = []
+        for i in range(len(self)):
+            one = hashlib.sha256(
+                f"{int(self.lengths[i])}:{sorted(self.source(i).items())}".encode()
+            )
+            one.update(np.ascontiguousarray(self.actions(i)).tobytes())
+            episodes.append(one.hexdigest())
+        digest = hashlib.sha256("".join(sorted(episodes)).encode()).hexdigest()
+        return {"episodes": len(self), "steps": self.total_steps, "sha256": digest}
+
     def disk_bytes(self) -> int:
         """Size of the dataset's files."""
         return sum(p.stat().st_size for p in self.data.rglob("*") if p.is_file())

@@ -3,7 +3,8 @@
 - :mod:`.config`: what a study runs (:class:`~.config.StudyConfig`, presets);
 - :mod:`.plan`: the study as ``founder-gym`` jobs with their waits and done files;
 - :mod:`.runner`: running the jobs, side by side where they may, resumably;
-- :mod:`.results`: the committed result files and the README's tables.
+- :mod:`.results`: the committed result files and the README's tables;
+- :mod:`.restore`: those files copied back into a study folder that was lost.
 
 ``founder-gym study DOMAIN`` runs :func:`run_study`.
 """
@@ -11,10 +12,12 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 
 from founder_gym.study.config import StudyConfig
 from founder_gym.study.plan import StudyLayout, plan_study
+from founder_gym.study.restore import describe, restore_results
 from founder_gym.study.results import write_results
 from founder_gym.study.runner import RunSummary, run_jobs
 
@@ -26,22 +29,27 @@ def run_study(
     command: str = "",
     progress: bool = True,
     run: bool = True,
+    restore: bool = False,
+    say: Callable[[str], None] = print,
 ) -> tuple[RunSummary, Path]:
     """Run (or continue) ``config``'s study in ``root`` (default ``runs/study/{domain}``) and
     write its results to ``out`` (default ``results/{domain}``).
 
     With ``run=False`` no job runs: the results are written from the jobs done so far, and
     ``study.json`` lists the others as pending (a study that spans sessions, reported
-    between them)."""
+    between them). With ``restore=True`` the agents committed in ``out`` are first copied
+    back into a study folder that lost them (:func:`~.restore.restore_results`; ``say``
+    gets one line on it)."""
     layout = StudyLayout(Path(root) if root else Path("runs/study") / config.domain)
+    out = Path(out) if out else Path("results") / config.domain
     layout.root.mkdir(parents=True, exist_ok=True)
+    if restore:
+        say(describe(restore_results(config, layout, out)))
     (layout.root / "study_config.json").write_text(json.dumps(config.to_json(), indent=1))
     summary = (
         run_jobs(plan_study(config, layout), layout.root, config.jobs, progress=progress)
         if run
         else RunSummary()
     )
-    results = write_results(
-        config, layout, Path(out) if out else Path("results") / config.domain, command, summary
-    )
+    results = write_results(config, layout, out, command, summary)
     return summary, results

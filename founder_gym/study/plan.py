@@ -8,12 +8,14 @@ Folders of a study ``ROOT`` (default ``runs/study/{domain}``)::
     ROOT/hilp/                    HILP's shared pretraining
     ROOT/logs/{job}.log           each job's output
 
-Order: the dataset; then the first agent of each model-based method, one after another
-(the first trains the shared stages, each method's first what only it needs: GenRL's own
-world model and connector, WM-CLIP's reverse map) with every core; then every other agent
-side by side, one thread each; each agent's evaluation after it; the first HILP agent
-before the others (its pretraining is shared); the comparison, the reward-consistency
-tables and the report (``ROOT/run/report.html``) at the end.
+Order: the dataset; then task by task, every model-based method's agents with their
+evaluations, then that task's reward-consistency table. Each method's first agent runs
+alone with every core, after the first of the method before it (the first trains the shared
+stages, each method's first what only it needs: GenRL's own world model and connector,
+WM-CLIP's reverse map); every other agent runs side by side with the others, one thread
+each, and each agent's evaluation after it. Then the universal policy, TD3 and HILP (the
+first HILP agent alone before the others: its pretraining is shared), and the report
+(``ROOT/run/report.html``) at the end.
 """
 
 from __future__ import annotations
@@ -147,10 +149,13 @@ def plan_study(config: StudyConfig, layout: StudyLayout) -> list[Job]:
         start = ("collect",)
     learn = ("learn", config.domain, *common, "--run", str(layout.run), *stage_args, *vlm)
     chain = start  # each method's first agent waits for the one before
-    for method in config.methods:
-        first: str | None = None
-        for task in config.task_names:
+    firsts: dict[str, str] = {}
+    # task by task, so that a task's agents, evaluations and reward-consistency table are
+    # all done before the next task's start (a stopped study leaves whole tasks behind)
+    for task in config.task_names:
+        for method in config.methods:
             for seed in config.seeds:
+                first = firsts.get(method)
                 out = layout.agent(method, task, seed)
                 name = f"learn {method} {task} seed{seed}"
                 argv = (*learn, "--task", task, "--reward", method, "--seed", str(seed))
@@ -165,7 +170,9 @@ def plan_study(config: StudyConfig, layout: StudyLayout) -> list[Job]:
                 )
                 jobs.append(_eval_job(out, task, config.episodes, name))
                 if first is None:
-                    first, chain = name, (name,)
+                    firsts[method], chain = name, (name,)
+        if config.reward_eval and config.methods:
+            jobs.append(_reward_eval_job(config, layout, task, vlm))
     if config.universal:
         for seed in config.seeds:
             out = layout.agent(UNIVERSAL, None, seed)
@@ -218,27 +225,6 @@ def plan_study(config: StudyConfig, layout: StudyLayout) -> list[Job]:
         )
     )
     jobs += [_eval_job(random, t, config.episodes, "baseline random") for t in config.task_names]
-    learnt = tuple(j.name for j in jobs if j.name.startswith("learn "))
-    if config.reward_eval and config.methods:
-        for task in config.task_names:
-            jobs.append(
-                Job(
-                    f"reward-eval {task}",
-                    (
-                        "reward-eval",
-                        str(layout.run),
-                        "--task",
-                        task,
-                        "--methods",
-                        *config.methods,
-                        "--episodes",
-                        str(config.episodes),
-                        *vlm,
-                    ),
-                    (layout.run / "reward_eval" / f"{task}.json",),
-                    learnt,
-                )
-            )
     evaluations = [j for j in jobs if j.name.startswith("evaluate ")]
     agents = dict.fromkeys(
         j.argv[1] for j in evaluations if Path(j.argv[1]).parent == layout.agents
@@ -251,6 +237,21 @@ def plan_study(config: StudyConfig, layout: StudyLayout) -> list[Job]:
         )
     )
     return jobs
+
+
+def _reward_eval_job(
+    config: StudyConfig, layout: StudyLayout, task: str, vlm: tuple[str, ...]
+) -> Job:
+    """The reward-consistency table of ``task``: after that task's model-based agents,
+    whose behaviours (in the shared run) it tests."""
+    learnt = tuple(f"learn {m} {task} seed{s}" for m in config.methods for s in config.seeds)
+    argv = ("reward-eval", str(layout.run), "--task", task, "--methods", *config.methods)
+    return Job(
+        f"reward-eval {task}",
+        (*argv, "--episodes", str(config.episodes), *vlm),
+        (layout.run / "reward_eval" / f"{task}.json",),
+        learnt,
+    )
 
 
 def _video_jobs(

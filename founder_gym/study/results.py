@@ -7,9 +7,12 @@
     reward_eval/{task}.md / .json    the reward-consistency table (the paper's Table 3)
     video_prompts.md / .json         each prompt-set video's policies on the tasks it targets
     evals/{agent}/{task}-v0-seed0.json   each agent's evaluation (less its per-step rewards)
+    evals/{agent}/agent.json (td3.json, ...)   its metadata (method, configs; no weights),
+                                     which ``study --restore`` copies back (:mod:`.restore`)
     goals/goal-{prompt}.png / .json  each prompt's goal picture from the study's report
                                      (z_g decoded, its heads, the nearest dataset frames)
-    study.json                       the command, commit, config, machine, wall times
+    study.json                       the command, commit, config, machine, wall times,
+                                     the dataset's content digest, the restored agents
 
 :func:`update_readme` rewrites the README's result tables from those files.
 """
@@ -26,6 +29,7 @@ from typing import Any
 from founder_gym.common.precision import cpu_model
 from founder_gym.study.config import StudyConfig
 from founder_gym.study.plan import StudyLayout, plan_study, video_prompts
+from founder_gym.study.restore import RESTORED_FILE, agent_marker
 from founder_gym.study.runner import JOBS_LOG, RunSummary
 
 README_BEGIN = "<!-- study:{domain} -->"
@@ -44,13 +48,14 @@ def _commit() -> str | None:
 
 
 def _wall_times(root: Path) -> dict[str, float]:
-    """Seconds of each job that ran, over every run of the study (the last one counts)."""
+    """Seconds of each job that ran, over every run of the study (the last one counts), and
+    of each job restored from committed results (their committed seconds)."""
     times: dict[str, float] = {}
     log = root / JOBS_LOG
     if log.is_file():
         for line in log.read_text().splitlines():
             entry = json.loads(line)
-            if entry["status"] == "ran":
+            if entry["status"] in ("ran", "restored"):
                 times[entry["job"]] = entry["seconds"]
     return times
 
@@ -62,6 +67,17 @@ def _compact(path: Path) -> dict[str, Any]:
     if record.pop("rewards", None) is not None:
         record["per_step_rewards"] = str(path)
     return record
+
+
+def _digest(config: StudyConfig) -> dict[str, Any] | None:
+    """The study dataset's content digest (None when it is not on disk)."""
+    from founder_gym.data.dataset import OfflineDataset
+    from founder_gym.data.storage import DatasetError
+
+    try:
+        return OfflineDataset(config.dataset_dir).content_digest()
+    except (DatasetError, OSError):
+        return None
 
 
 def _copy_goals(layout: StudyLayout, out: Path) -> list[str]:
@@ -96,6 +112,9 @@ def write_results(
         for path in sorted((agent / "eval").glob("*.json")):
             (evals_dir / agent.name).mkdir(parents=True, exist_ok=True)
             (evals_dir / agent.name / path.name).write_text(json.dumps(_compact(path)) + "\n")
+        marker = agent_marker(agent)  # its method and config (small), for --restore
+        if marker and (evals_dir / agent.name).is_dir():
+            shutil.copy2(agent / marker, evals_dir / agent.name / marker)
     result = comparison(agents, list(config.task_names))
     (out / "comparison.md").write_text(to_markdown(result) + "\n")
     (out / "comparison.json").write_text(json.dumps(result, indent=2) + "\n")
@@ -130,7 +149,9 @@ def write_results(
         "cpu": cpu_model(),
         "config": config.to_json(),
         "dataset": str(config.dataset_dir),
+        "dataset_digest": _digest(config),
         "agents": [a.name for a in agents],
+        "restored": [a.name for a in agents if (a / RESTORED_FILE).is_file()],
         "reward_eval": copied,
         "goals": goals,
         "wall_seconds": {"total": round(sum(times.values()), 1), "jobs": times},

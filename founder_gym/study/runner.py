@@ -144,7 +144,12 @@ def run_jobs(
                     record(job, "kept", 0.0)
                     continue
                 solo_running = any(j.solo for j, *_ in running.values())
-                if solo_running or len(running) >= parallel or (job.solo and running):
+                if job.solo and running:
+                    # a solo job that may start waits for the lanes to empty, and no job
+                    # listed after it starts meanwhile (it would starve: each solo job
+                    # trains stages that the jobs after it wait for)
+                    break
+                if solo_running or len(running) >= parallel:
                     continue
                 waiting.remove(job)
                 bar.set_postfix_str(job.name)

@@ -1,0 +1,216 @@
+"""Restoring a study's committed results into a lost study folder
+(``founder-gym study DOMAIN --restore``).
+
+A study longer than a session lives in ``runs/study/{domain}``, which a fresh machine does
+not have. Its committed results (``results/{domain}/``, :mod:`.results`) hold each
+evaluated agent's evaluations and its small metadata file (``agent.json``, ``td3.json``,
+...), never its weights. :func:`restore_results` copies those back as agent folders
+without weights, so that the study keeps those agents' jobs done and runs only the rest:
+
+- only into a study of the same config (:data:`RUN_ONLY` fields aside) on a dataset of the
+  same content (:meth:`~founder_gym.data.dataset.OfflineDataset.content_digest`): the
+  agents trained after the restore learn from a world model trained again from the same
+  episodes, config and seed;
+- never an agent whose job runs alone (each method's first agent, HILP's first): those
+  train the shared stages that the other jobs wait for, so they run again; their new
+  scores beside the committed ones measure how well a study reproduces;
+- a model-based agent only with its task's committed reward-consistency table, which
+  tests the agents' behaviours in the shared run (a task without one is trained again);
+- never over a folder that exists: what is on disk wins.
+
+Each restored folder holds ``restored.json`` (where from, the results' commit). Loading a
+restored agent fails on its missing weights; its evaluations are what the study compares.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from founder_gym.study.config import StudyConfig
+from founder_gym.study.plan import StudyLayout, plan_study
+from founder_gym.study.runner import JOBS_LOG
+
+RESTORED_FILE = "restored.json"
+
+
+class RestoreError(ValueError):
+    """Committed results that cannot be restored into this study (named in the message)."""
+
+
+# StudyConfig fields that change how a study runs, not what it computes
+RUN_ONLY = ("jobs", "workers")
+
+
+@dataclass
+class RestoreSummary:
+    """What :func:`restore_results` did: the agent folders ``restored``, the committed
+    agents ``skipped`` (name -> why) and the reward-consistency tables restored."""
+
+    restored: list[str] = field(default_factory=list)
+    skipped: dict[str, str] = field(default_factory=dict)
+    reward_eval: list[str] = field(default_factory=list)
+
+
+def agent_marker(folder: Path) -> str | None:
+    """The metadata file (``agent.json``, ``td3.json``, ...) of agent folder ``folder``."""
+    from founder_gym.agents.kinds import AGENT_KINDS
+
+    for kind in AGENT_KINDS.values():
+        if (folder / kind.marker).is_file():
+            return kind.marker
+    return None
+
+
+def _check_same_study(config: StudyConfig, committed: dict[str, Any], where: Path) -> None:
+    as_json = json.loads(json.dumps(config.to_json()))  # tuples as the lists committed
+    ours = {k: v for k, v in as_json.items() if k not in RUN_ONLY}
+    theirs = {k: v for k, v in committed.get("config", {}).items() if k not in RUN_ONLY}
+    differ = sorted(k for k in set(ours) | set(theirs) if ours.get(k) != theirs.get(k))
+    if differ:
+        shown = {k: (theirs.get(k), ours.get(k)) for k in differ}
+        raise RestoreError(
+            f"{where} is another study's results: config fields {differ} differ "
+            f"(committed, this study): {shown}"
+        )
+
+
+def _check_same_data(config: StudyConfig, committed: dict[str, Any], where: Path) -> None:
+    from founder_gym.data.dataset import OfflineDataset
+    from founder_gym.data.storage import DatasetError
+
+    recorded = committed.get("dataset_digest")
+    if recorded is None:
+        raise RestoreError(
+            f"{where} records no dataset digest (written before results carried one), so "
+            "its agents cannot be matched to a dataset; run the study without --restore"
+        )
+    try:
+        found = OfflineDataset(config.dataset_dir).content_digest()
+    except (DatasetError, OSError) as error:
+        raise RestoreError(
+            f"the study's dataset must be on disk to match the results of {where} to it "
+            f"(collect it first: founder-gym collect {config.domain} --recipe "
+            f"{config.recipe_name} --out {config.dataset_dir}): {error}"
+        ) from error
+    if found != recorded:
+        raise RestoreError(
+            f"{config.dataset_dir} is not the dataset of {where}: its content digest is "
+            f"{found}, the results' {recorded} (another recipe, seed or collection)"
+        )
+
+
+def _solo_agents(config: StudyConfig, layout: StudyLayout) -> set[str]:
+    """Agent folder names whose learn job runs alone (trains shared stages)."""
+    return {Path(j.argv[-1]).name for j in plan_study(config, layout) if j.solo and j.done}
+
+
+def restore_results(
+    config: StudyConfig, layout: StudyLayout, results: str | Path
+) -> RestoreSummary:
+    """Copy the committed agents of ``results`` (``results/{domain}``) into ``layout`` (see
+    the module doc); returns what was restored and what was not, and why.
+
+    Raises:
+        RestoreError: ``results`` holds no ``study.json``, or its results are another
+            config's, or of a dataset of other content.
+    """
+    results = Path(results)
+    study_file = results / "study.json"
+    if not study_file.is_file():
+        raise RestoreError(f"no committed study to restore: {study_file} does not exist")
+    committed = json.loads(study_file.read_text())
+    _check_same_study(config, committed, results)
+    _check_same_data(config, committed, results)
+    summary = RestoreSummary()
+    tables = results / "reward_eval"
+    model_based = set(config.methods) if config.reward_eval else set()
+    solo = _solo_agents(config, layout)
+    evals = results / "evals"
+    for folder in sorted(evals.iterdir()) if evals.is_dir() else ():
+        marker = agent_marker(folder)
+        why = _why_not(folder, marker, layout, solo, model_based, tables)
+        if why:
+            summary.skipped[folder.name] = why
+            continue
+        target = layout.agents / folder.name
+        staging = layout.agents / f".{folder.name}.restoring"
+        shutil.rmtree(staging, ignore_errors=True)
+        (staging / "eval").mkdir(parents=True)
+        shutil.copy2(folder / marker, staging / marker)
+        for path in sorted(folder.glob("*-v0-seed*.json")):
+            shutil.copy2(path, staging / "eval" / path.name)
+        (staging / RESTORED_FILE).write_text(
+            json.dumps({"from": str(results), "commit": committed.get("commit")}, indent=1)
+        )
+        staging.replace(target)  # whole or not at all
+        summary.restored.append(folder.name)
+    for task in config.task_names if model_based else ():
+        for suffix in (".json", ".md"):
+            source = tables / f"{task}{suffix}"
+            target = layout.run / "reward_eval" / source.name
+            if source.is_file() and not target.exists():
+                target.parent.mkdir(parents=True, exist_ok=True)
+                shutil.copy2(source, target)
+                if suffix == ".json":
+                    summary.reward_eval.append(task)
+    _carry_wall_times(config, layout, committed)
+    return summary
+
+
+def _why_not(
+    folder: Path,
+    marker: str | None,
+    layout: StudyLayout,
+    solo: set[str],
+    model_based: set[str],
+    tables: Path,
+) -> str | None:
+    """Why the committed agent ``folder`` is not restored (None: it is)."""
+    if marker is None:
+        return "no agent metadata committed (results written before they carried it)"
+    if (layout.agents / folder.name).exists():
+        return "already in the study folder"
+    if folder.name in solo:
+        return "its job trains shared stages alone: it runs again"
+    meta = json.loads((folder / marker).read_text())
+    if marker == "agent.json" and meta.get("reward") in model_based and not meta.get("universal"):
+        tasks = [p.name.split("-v0-seed")[0] for p in folder.glob("*-v0-seed*.json")]
+        missing = [t for t in tasks if not (tables / f"{t}.json").is_file()]
+        if missing:
+            return f"no committed reward-consistency table of {missing}: its behaviour is needed"
+    return None
+
+
+def _carry_wall_times(config: StudyConfig, layout: StudyLayout, committed: dict) -> None:
+    """Append the committed seconds of every job that the restore made done (status
+    ``restored``), so that the study's wall times still count them."""
+    log = layout.root / JOBS_LOG
+    seen = set()
+    if log.is_file():
+        seen = {json.loads(line)["job"] for line in log.read_text().splitlines() if line}
+    seconds = committed.get("wall_seconds", {}).get("jobs", {})
+    lines = [
+        json.dumps({"job": j.name, "status": "restored", "seconds": seconds[j.name]})
+        for j in plan_study(config, layout)
+        if j.name in seconds and j.name not in seen and j.is_done()
+    ]
+    if lines:
+        layout.root.mkdir(parents=True, exist_ok=True)
+        with log.open("a") as out:
+            out.write("\n".join(lines) + "\n")
+
+
+def describe(summary: RestoreSummary) -> str:
+    """One line on what a restore did."""
+    why: dict[str, int] = {}
+    for reason in summary.skipped.values():
+        why[reason] = why.get(reason, 0) + 1
+    left = "; ".join(f"{n} not restored: {r}" for r, n in sorted(why.items()))
+    return (
+        f"restored {len(summary.restored)} agents and {len(summary.reward_eval)} "
+        f"reward-consistency tables" + (f"; {left}" if left else "")
+    )
