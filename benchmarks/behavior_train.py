@@ -8,6 +8,7 @@ core given (``--threads``). Run it against another checkout to compare before an
 the same machine:
 
     python benchmarks/behavior_train.py
+    python benchmarks/behavior_train.py --precisions fp32 bf16   # where the CPU has bf16
     PYTHONPATH=/tmp/before python benchmarks/behavior_train.py --label before
 
 The table says which CPU it ran on (``lscpu``'s model name and whether it has AMX /
@@ -17,10 +18,12 @@ AVX-512 BF16).
 from __future__ import annotations
 
 import argparse
+import inspect
 import json
 import subprocess
 import sys
 import time
+from itertools import product
 from pathlib import Path
 
 SETTINGS = ((64, 16), (512, 15))
@@ -40,8 +43,10 @@ def cpu_line() -> str:
     return f"{model} ({', '.join(has) or 'no avx2'})"
 
 
-def measure(batch: int, horizon: int, steps: int, threads: int) -> dict:
-    """Median seconds per update of one setting, in this process."""
+def measure(batch: int, horizon: int, steps: int, threads: int, precision: str | None) -> dict:
+    """Median seconds per update of one setting, in this process (``precision``: the
+    learner's, ``fp32``, ``bf16`` or ``auto``; None: its config's default, also for a
+    checkout from before the setting existed)."""
     from dataclasses import replace
 
     import torch
@@ -65,7 +70,13 @@ def measure(batch: int, horizon: int, steps: int, threads: int) -> dict:
     feat = wm_config.feat_size
     distance = freeze(TemporalDistance(feat, grounding_preset("small").distance))
     config = replace(behavior_preset("small"), batch_size=batch, horizon=horizon)
-    learner = ImaginationLearner(feat, 6, config)
+    if precision is not None:
+        config = replace(config, precision=precision)
+    # the commit before the speed work took a ``discrete`` flag here (before action kinds)
+    older = "discrete" in inspect.signature(ImaginationLearner.__init__).parameters
+    learner = (
+        ImaginationLearner(feat, 6, False, config) if older else ImaginationLearner(feat, 6, config)
+    )
     deter = torch.randn(batch, wm_config.deter)
     probs = torch.softmax(torch.randn(batch, wm_config.stoch, wm_config.classes), -1)
     goal = torch.randn(batch, feat)
@@ -76,7 +87,14 @@ def measure(batch: int, horizon: int, steps: int, threads: int) -> dict:
         learner.train_step(wm, start_states(deter, probs), goal, reward)
         times.append(time.perf_counter() - start)
     times = sorted(times[1:])
-    return {"batch": batch, "horizon": horizon, "seconds": times[len(times) // 2]}
+    used = getattr(learner, "precision", None)
+    chosen = getattr(used, "precision", "fp32")
+    return {
+        "batch": batch,
+        "horizon": horizon,
+        "precision": str(chosen),
+        "seconds": times[len(times) // 2],
+    }
 
 
 def main() -> None:
@@ -85,22 +103,28 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--label", default="this checkout")
     parser.add_argument("--json", help="also write the rows here")
+    parser.add_argument(
+        "--precisions",
+        nargs="+",
+        help="the learner's precisions to time (fp32, bf16, auto; default: its config's)",
+    )
     parser.add_argument("--child", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
-        batch, horizon = (int(x) for x in args.child.split("x"))
-        print(json.dumps(measure(batch, horizon, args.steps, args.threads)))
+        batch, horizon, precision = args.child.split("x")
+        chosen = None if precision == "default" else precision
+        print(json.dumps(measure(int(batch), int(horizon), args.steps, args.threads, chosen)))
         return
     import founder_gym
 
     rows = []
-    for batch, horizon in SETTINGS:
+    for (batch, horizon), precision in product(SETTINGS, args.precisions or ["default"]):
         out = subprocess.run(
             [
                 sys.executable,
                 __file__,
                 "--child",
-                f"{batch}x{horizon}",
+                f"{batch}x{horizon}x{precision}",
                 "--steps",
                 str(args.steps),
                 "--threads",
@@ -114,10 +138,13 @@ def main() -> None:
     print(
         f"CPU: {cpu_line()}; torch threads {args.threads}; package {Path(founder_gym.__file__).parent}"
     )
-    print("| code | start states x horizon | ms per update |")
-    print("|---|---|---|")
+    print("| code | start states x horizon | precision | ms per update |")
+    print("|---|---|---|---|")
     for r in rows:
-        print(f"| {args.label} | {r['batch']} x {r['horizon']} | {1000 * r['seconds']:.0f} |")
+        print(
+            f"| {args.label} | {r['batch']} x {r['horizon']} | {r['precision']} "
+            f"| {1000 * r['seconds']:.0f} |"
+        )
     if args.json:
         Path(args.json).write_text(json.dumps({"label": args.label, "rows": rows}, indent=2))
 
