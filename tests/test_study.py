@@ -131,6 +131,9 @@ def test_a_tiny_reach_study_runs_resumes_and_writes_its_results(tmp_path, capsys
     study = json.loads((out / "study.json").read_text())
     assert study["command"].startswith("founder-gym study reach --preset tiny")
     assert study["wall_seconds"]["total"] > 0 and not study["incomplete"]["failed"]
+    # each training job's precisions, as its stages logged them (the machine chooses)
+    used = study["precisions"]
+    assert used and all(set(v) <= {"fp32", "bf16"} for v in used.values()), used
     # FOUNDER's and the universal policy's agents share one prompt: one goal picture
     assert len(study["goals"]) == 1 and (out / "goals" / study["goals"][0]).stat().st_size
     assert (root / "run" / "report.md").read_text().count("![goal](") == 1

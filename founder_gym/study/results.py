@@ -12,7 +12,8 @@
     goals/goal-{prompt}.png / .json  each prompt's goal picture from the study's report
                                      (z_g decoded, its heads, the nearest dataset frames)
     study.json                       the command, commit, config, machine, wall times,
-                                     the dataset's content digest, the restored agents
+                                     the dataset's content digest, the restored agents,
+                                     each job's training precisions (from its log)
 
 :func:`update_readme` rewrites the README's result tables from those files.
 """
@@ -58,6 +59,21 @@ def _wall_times(root: Path) -> dict[str, float]:
             if entry["status"] in ("ran", "restored"):
                 times[entry["job"]] = entry["seconds"]
     return times
+
+
+def _precisions(root: Path) -> dict[str, list[str]]:
+    """Per job that logged one: the precisions its stages trained in (each trained stage
+    prints ``...: precision bf16 (probe 2x fp32), ...`` at start; the machine chooses)."""
+    import re
+
+    pattern = re.compile(r": precision (fp32|bf16)\b")
+    found: dict[str, list[str]] = {}
+    for log in sorted((root / "logs").glob("*.log")):
+        text = log.read_text(errors="replace")
+        used = sorted(set(pattern.findall(text.replace("\r", "\n"))))
+        if used:
+            found[log.stem] = used
+    return found
 
 
 def _compact(path: Path) -> dict[str, Any]:
@@ -155,6 +171,7 @@ def write_results(
         "reward_eval": copied,
         "goals": goals,
         "wall_seconds": {"total": round(sum(times.values()), 1), "jobs": times},
+        "precisions": _precisions(layout.root),
         "incomplete": {
             "failed": sorted(summary.failed),
             "blocked": sorted(summary.blocked),
