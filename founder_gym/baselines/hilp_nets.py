@@ -167,9 +167,11 @@ PRESETS: dict[str, HILPConfig] = {
     # slowed the toy task's representation most), a short horizon (its arena is crossed in
     # about 13 steps), fast-tracking targets, and AWR with 4 policy steps per Hilbert step
     # (DDPG's tanh actor saturated before its critic ranked actions on the toy task).
+    # 1600 steps: at 800 the prompted latent's policy beat random on the AVX2 CPU but not
+    # on an AVX-512 one (final distance 1.08 against random's 1.30, same code and seed).
     "tiny": HILPConfig(
         frames=1,
-        steps=800,
+        steps=1600,
         batch_size=64,
         lr=1e-3,
         latent_dim=8,

@@ -57,12 +57,12 @@ class RestoreSummary:
 
 def agent_marker(folder: Path) -> str | None:
     """The metadata file (``agent.json``, ``td3.json``, ...) of agent folder ``folder``."""
-    from founder_gym.agents.kinds import AGENT_KINDS
+    from founder_gym.agents.kinds import AGENT_KINDS, agent_kind
 
-    for kind in AGENT_KINDS.values():
-        if (folder / kind.marker).is_file():
-            return kind.marker
-    return None
+    try:
+        return AGENT_KINDS[agent_kind(folder)].marker
+    except FileNotFoundError:
+        return None
 
 
 def _check_same_study(config: StudyConfig, committed: dict[str, Any], where: Path) -> None:
