@@ -3,12 +3,14 @@
 Times :meth:`ImaginationLearner.train_step` (imagination rollout, the temporal-distance
 reward over the horizon, lambda-returns, actor and critic updates) on random start states of
 the `small` world model and distance predictor, for the small preset's 64 start states x 16
-steps and for 512 x 15. Each setting runs in its own subprocess with one torch thread per
-core given (``--threads``). Run it against another checkout to compare before and after on
+steps and for 512 x 15. ``--rewards genrl_tempd`` times GenRL-TempD's reward instead (minus
+the distance of every imagined stochastic state to each step of an 8-step target sequence).
+Each setting runs in its own subprocess with one torch thread per core given (``--threads``). Run it against another checkout to compare before and after on
 the same machine:
 
     python benchmarks/behavior_train.py
     python benchmarks/behavior_train.py --precisions fp32 bf16   # where the CPU has bf16
+    python benchmarks/behavior_train.py --rewards temporal_distance genrl_tempd
     PYTHONPATH=/tmp/before python benchmarks/behavior_train.py --label before
 
 The table says which CPU it ran on (``lscpu``'s model name and whether it has AMX /
@@ -27,6 +29,8 @@ from itertools import product
 from pathlib import Path
 
 SETTINGS = ((64, 16), (512, 15))
+REWARDS = ("temporal_distance", "genrl_tempd")
+GENRL_TARGET_LENGTH = 8  # GenRL's connector emits 8-step target sequences
 
 
 def cpu_line() -> str:
@@ -43,10 +47,17 @@ def cpu_line() -> str:
     return f"{model} ({', '.join(has) or 'no avx2'})"
 
 
-def measure(batch: int, horizon: int, steps: int, threads: int, precision: str | None) -> dict:
+def measure(
+    batch: int,
+    horizon: int,
+    steps: int,
+    threads: int,
+    precision: str | None,
+    reward_kind: str = "temporal_distance",
+) -> dict:
     """Median seconds per update of one setting, in this process (``precision``: the
     learner's, ``fp32``, ``bf16`` or ``auto``; None: its config's default, also for a
-    checkout from before the setting existed)."""
+    checkout from before the setting existed; ``reward_kind``: one of ``REWARDS``)."""
     from dataclasses import replace
 
     import torch
@@ -80,7 +91,18 @@ def measure(batch: int, horizon: int, steps: int, threads: int, precision: str |
     deter = torch.randn(batch, wm_config.deter)
     probs = torch.softmax(torch.randn(batch, wm_config.stoch, wm_config.classes), -1)
     goal = torch.randn(batch, feat)
-    reward = temporal_distance_reward(distance)
+    if reward_kind == "genrl_tempd":
+        from founder_gym.methods.genrl_connector import genrl_reward
+
+        stoch_config = replace(grounding_preset("small").distance, stoch_only=True)
+        stoch_size = feat - wm_config.deter
+        stoch_distance = freeze(TemporalDistance(stoch_size, stoch_config))
+        target = torch.softmax(
+            torch.randn(1, GENRL_TARGET_LENGTH, wm_config.stoch, wm_config.classes), -1
+        ).flatten(2)
+        reward = genrl_reward(target, wm_config.deter, stoch_distance)
+    else:
+        reward = temporal_distance_reward(distance)
     times = []
     for _ in range(steps + 1):  # the first is a warm-up
         start = time.perf_counter()
@@ -93,6 +115,7 @@ def measure(batch: int, horizon: int, steps: int, threads: int, precision: str |
         "batch": batch,
         "horizon": horizon,
         "precision": str(chosen),
+        "reward": reward_kind,
         "seconds": times[len(times) // 2],
     }
 
@@ -108,23 +131,32 @@ def main() -> None:
         nargs="+",
         help="the learner's precisions to time (fp32, bf16, auto; default: its config's)",
     )
+    parser.add_argument(
+        "--rewards",
+        nargs="+",
+        choices=REWARDS,
+        default=["temporal_distance"],
+        help="rewards to time",
+    )
     parser.add_argument("--child", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
-        batch, horizon, precision = args.child.split("x")
+        batch, horizon, precision, reward_kind = args.child.split("x")
         chosen = None if precision == "default" else precision
-        print(json.dumps(measure(int(batch), int(horizon), args.steps, args.threads, chosen)))
+        row = measure(int(batch), int(horizon), args.steps, args.threads, chosen, reward_kind)
+        print(json.dumps(row))
         return
     import founder_gym
 
     rows = []
-    for (batch, horizon), precision in product(SETTINGS, args.precisions or ["default"]):
+    settings = product(SETTINGS, args.precisions or ["default"], args.rewards)
+    for (batch, horizon), precision, reward_kind in settings:
         out = subprocess.run(
             [
                 sys.executable,
                 __file__,
                 "--child",
-                f"{batch}x{horizon}x{precision}",
+                f"{batch}x{horizon}x{precision}x{reward_kind}",
                 "--steps",
                 str(args.steps),
                 "--threads",
@@ -138,11 +170,11 @@ def main() -> None:
     print(
         f"CPU: {cpu_line()}; torch threads {args.threads}; package {Path(founder_gym.__file__).parent}"
     )
-    print("| code | start states x horizon | precision | ms per update |")
-    print("|---|---|---|---|")
+    print("| code | reward | start states x horizon | precision | ms per update |")
+    print("|---|---|---|---|---|")
     for r in rows:
         print(
-            f"| {args.label} | {r['batch']} x {r['horizon']} | {r['precision']} "
+            f"| {args.label} | {r['reward']} | {r['batch']} x {r['horizon']} | {r['precision']} "
             f"| {1000 * r['seconds']:.0f} |"
         )
     if args.json:

@@ -159,6 +159,23 @@ def test_aligned_reward_picks_the_best_cyclic_shift():
     torch.testing.assert_close(aligned_reward(scores), torch.ones(1, 3))
 
 
+def test_genrl_tempd_reward_scores_every_state_against_every_target_step():
+    from founder_gym.methods.genrl_connector import aligned_reward, genrl_reward
+
+    torch.manual_seed(0)
+    deter, stoch, length = 3, 5, 4
+    distance = TemporalDistance(stoch, DistanceConfig(units=16, layers=2, stoch_only=True))
+    target = torch.randn(1, length, stoch)
+    feat = torch.randn(2, 6, deter + stoch)
+    scores = torch.empty(2, 6, length)  # one pair at a time, as the definition reads
+    for n in range(2):
+        for t in range(6):
+            for k in range(length):
+                scores[n, t, k] = -distance(feat[n, t, deter:], target[0, k])
+    reward = genrl_reward(target, deter, distance)(feat, torch.zeros(2, 1))
+    torch.testing.assert_close(reward, aligned_reward(scores))
+
+
 def test_connector_learns_a_sequence():
     from founder_gym.methods.genrl_connector import Connector
 
