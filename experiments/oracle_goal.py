@@ -6,7 +6,9 @@ its privileged ground-truth return); the ``Q(clip)`` goals are the mapping's goa
 same steps' 8-frame clips, embedded by the VLM (the grounding without the text and its
 aligner). For each goal the script gives the Pearson correlation,
 over the chosen dataset episodes, between the per-episode mean of ``-D(z_t, goal)`` and the
-per-episode mean ground-truth reward (the ``Corr`` of ``reward-eval --dataset-episodes``):
+per-episode mean ground-truth reward (the ``Corr`` of ``reward-eval --dataset-episodes``),
+and, per source part of the dataset, the mean ``-D(z_t, Q(e_g))`` beside the mean
+ground-truth reward (``by_source``):
 
 - high with an oracle goal but low with ``Q(e_g)``: the temporal distance could pay the
   task, and the prompt's grounding is what misses;
@@ -102,6 +104,25 @@ def main() -> None:
         rows.append({"kind": kind, "goal": name, "corr": round(corr, 3)})
         print(json.dumps(rows[-1]))
     by_kind = {k: [r["corr"] for r in rows if r["kind"] == k] for k in ("oracle state", "Q(clip)")}
+    # where the prompt's goal puts each part of the dataset: its mean -D(z_t, Q(e_g)) per
+    # source (policy/task) beside the mean ground-truth reward per step
+    grounded_method = MethodReward("temporal_distance", grounded.reward, grounded.goal)
+    parts: dict[str, list[tuple[float, float]]] = {}
+    for i, feat, r in zip(episodes, scored, true, strict=True):
+        source = dataset.source(i)
+        part = f"{source.get('policy')}/{source.get('task')}"
+        pseudo = float(np.mean(score_trajectory(grounded_method, feat)))
+        parts.setdefault(part, []).append((float(np.mean(r)), pseudo))
+    by_source = {
+        part: {
+            "episodes": len(v),
+            "true_reward_per_step": round(float(np.mean([t for t, _ in v])), 3),
+            "grounded_reward_per_step": round(float(np.mean([g for _, g in v])), 3),
+        }
+        for part, v in sorted(parts.items())
+    }
+    for part, row in by_source.items():
+        print(json.dumps({"source": part, **row}))
     record = {
         "run": args.run,
         "task": task,
@@ -112,6 +133,7 @@ def main() -> None:
         },
         "rows": rows,
         "grounded_corr": rows[0]["corr"],
+        "by_source": by_source,
         **{
             f"{k}_corr_{stat}": float(f(v))
             for k, v in by_kind.items()

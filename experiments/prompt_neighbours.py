@@ -2,8 +2,9 @@
 
 For each prompt, the aligned text embedding ``e_g`` (what the mapping function is given) is
 compared with every step's clip embedding of the dataset; of the nearest ``--top`` share of
-steps it reports where they come from (policy/task of their episode) and, for the cheetah,
-what pose they show (the captions' stand test, ``vlm.captions.cheetah_stands``). A prompt
+steps it reports where they come from (policy/task of their episode; also for the raw text
+embedding, without the aligner: ``raw_text_sources``) and, for the cheetah, what pose they
+show (the captions' stand test, ``vlm.captions.cheetah_stands``). A prompt
 that is grounded well has its nearest clips in its task's expert episodes and, for stand,
 on the back foot.
 
@@ -94,6 +95,13 @@ def main() -> None:
             "pose_mean_cosine": {
                 p: round(float(cosine[torch.from_numpy(poses == p)].mean()), 4) for p in kinds
             },
+        }
+        # the same without the aligner: the raw text embedding's nearest clips (the
+        # modality gap shifts every cosine, not the ranking of clips for one prompt)
+        raw = torch.nn.functional.normalize(agent.vlm.embed_text([prompt]).float(), dim=-1)
+        raw_near = torch.topk(clips @ raw.reshape(-1), k).indices.numpy()
+        record["prompts"][prompt]["raw_text_sources"] = {
+            s: round(n / k, 3) for s, n in Counter(sources[i] for i in raw_near).most_common()
         }
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
