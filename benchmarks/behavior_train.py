@@ -5,8 +5,9 @@ reward over the horizon, lambda-returns, actor and critic updates) on random sta
 the `small` world model and distance predictor, for the small preset's 64 start states x 16
 steps and for 512 x 15. ``--rewards genrl_tempd`` times GenRL-TempD's reward instead (minus
 the distance of every imagined stochastic state to each step of an 8-step target sequence).
-Each setting runs in its own subprocess with one torch thread per core given (``--threads``). Run it against another checkout to compare before and after on
-the same machine:
+Each setting runs in its own subprocess with one torch thread per core given
+(``--threads``). Run it against another checkout to compare before and after on the same
+machine:
 
     python benchmarks/behavior_train.py
     python benchmarks/behavior_train.py --precisions fp32 bf16   # where the CPU has bf16

@@ -100,19 +100,19 @@ def main() -> None:
     for kind, name, goal in goals:
         method = MethodReward("temporal_distance", grounded.reward, goal)
         pseudo = [score_trajectory(method, feat) for feat in scored]
+        if kind == "grounded":
+            grounded_pseudo = pseudo  # kept for the per-source means below
         corr = step_consistency(true, pseudo).rank_corr  # the tables' Corr
         rows.append({"kind": kind, "goal": name, "corr": round(corr, 3)})
         print(json.dumps(rows[-1]))
     by_kind = {k: [r["corr"] for r in rows if r["kind"] == k] for k in ("oracle state", "Q(clip)")}
     # where the prompt's goal puts each part of the dataset: its mean -D(z_t, Q(e_g)) per
     # source (policy/task) beside the mean ground-truth reward per step
-    grounded_method = MethodReward("temporal_distance", grounded.reward, grounded.goal)
     parts: dict[str, list[tuple[float, float]]] = {}
-    for i, feat, r in zip(episodes, scored, true, strict=True):
+    for i, r, pseudo in zip(episodes, true, grounded_pseudo, strict=True):
         source = dataset.source(i)
         part = f"{source.get('policy')}/{source.get('task')}"
-        pseudo = float(np.mean(score_trajectory(grounded_method, feat)))
-        parts.setdefault(part, []).append((float(np.mean(r)), pseudo))
+        parts.setdefault(part, []).append((float(np.mean(r)), float(np.mean(pseudo))))
     by_source = {
         part: {
             "episodes": len(v),
