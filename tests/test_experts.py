@@ -455,3 +455,35 @@ def test_a_shaped_low_foot_scores_only_the_stand_on_that_foot(tmp_path):
     )
     saved = json.loads((tmp_path / "run" / "config.json").read_text())["config"]
     assert saved["train_low_foot"] == "bfoot"
+
+
+def test_a_shaped_stand_power_pays_a_hunched_stickman_less_and_only_the_stickman(tmp_path):
+    from founder_gym.experts.train import make_state_env
+
+    env = make_state_env("stickman-run", seed=0)
+    env.reset(seed=0)
+    physics, task = env.unwrapped.physics, env.unwrapped._dmc.task
+
+    def reward_at(height: float, pitch: float) -> float:
+        with physics.reset_context():
+            physics.named.data.qpos["rootz"] = height - 1.3  # the torso body starts at 1.3
+            physics.named.data.qpos["rooty"] = pitch
+        return float(task.get_reward(physics))
+
+    upright, hunched = reward_at(1.3, 0.0), reward_at(0.9, 0.8)
+    env.unwrapped.set_stand_power(3)
+    assert reward_at(1.3, 0.0) == pytest.approx(upright)  # a full stand term stays 1
+    assert reward_at(0.9, 0.8) < 0.5 * hunched
+    assert make_state_env("stickman-run").unwrapped._dmc.task.stand_power == 1.0  # per env
+    with pytest.raises(ValueError, match="walker-run has no stand power"):
+        make_state_env("walker-run").unwrapped.set_stand_power(3)
+    with pytest.raises(ValueError, match="stand power must be a number >= 1"):
+        env.unwrapped.set_stand_power(0.5)
+    with pytest.raises(ValueError, match="train_stand_power must be"):
+        ExpertConfig(train_stand_power=0.0)
+    config = preset("tiny", steps=200, checkpoint_every=200, learning_starts=100)
+    train_expert(
+        "stickman-run", tmp_path / "run", replace(config, train_stand_power=2.0), progress=False
+    )
+    saved = json.loads((tmp_path / "run" / "config.json").read_text())["config"]
+    assert saved["train_stand_power"] == 2.0

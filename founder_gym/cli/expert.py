@@ -54,6 +54,14 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         "a run",
     )
     q.add_argument(
+        "--train-stand-power",
+        type=float,
+        help="score the stickman's training episodes with its stand term (torso height, "
+        "uprightness) raised to this power >= 1, so a hunched gait earns less than an upright "
+        "one; evaluations keep the task's own reward (default: the task's setting, "
+        "experts.config.TASK_TRAIN_STAND_POWER); fixed for a run",
+    )
+    q.add_argument(
         "--init-from",
         help="start the actor from an expert: a .safetensors file or a task whose shipped "
         "final expert is used (default: the task's own shipped expert, else its curriculum, "
@@ -117,6 +125,7 @@ def _train(args: argparse.Namespace, console: Console) -> int:
             tilt_curriculum=args.tilt_curriculum,
             train_move_speed=args.train_move_speed,
             train_low_foot=args.train_low_foot,
+            train_stand_power=args.train_stand_power,
         )
     report = train_expert(args.task, run, config, seed=args.seed, init_from=init)
     console.print(

@@ -156,6 +156,25 @@ class DMCEnv(PromptEnv):
             raise ValueError(f"target speed must be a positive number of m/s, got {speed!r}")
         task._move_speed = float(speed)
 
+    def set_stand_power(self, power: float) -> None:
+        """Raise the stickman's stand term (torso height and uprightness) to ``power`` in this
+        env's reward: a shaped training reward for the privileged experts
+        (``ExpertConfig.train_stand_power``) under which a hunched gait earns less than an
+        upright one at the same speed; the task's own reward (power 1) is unchanged elsewhere.
+
+        Raises:
+            ValueError: a domain other than the stickman, or a power that is not a number
+                >= 1.
+        """
+        from founder_gym.envs.stickman import Stickman
+
+        task = self._dmc.task
+        if not isinstance(task, Stickman):
+            raise ValueError(f"{self.task_spec.name} has no stand power to set (stickman has)")
+        if isinstance(power, bool) or not isinstance(power, (int, float)) or not power >= 1:
+            raise ValueError(f"stand power must be a number >= 1, got {power!r}")
+        task.stand_power = float(power)
+
     def drop_at(self, orientation: np.ndarray) -> dict[str, Any]:
         """Re-place the quadruped's torso at ``orientation`` (a unit quaternion ``(w, x, y,
         z)``) just above the floor, as the task's own reset places it at a random one, and

@@ -10,6 +10,10 @@ Rewards (``rewards.tolerance`` of dm_control):
     walk/run:  standing * (5 * tol(forward_velocity, [v, inf), margin v/2, 0.5, linear) + 1) / 6,
                v = 1 (walk) or 8 (run)
     flip:      standing * (5 * tol(angular_momentum_y, [5, inf), margin 5, 0, linear) + 1) / 6
+
+``Stickman.stand_power`` (1 for the tasks; :meth:`DMCEnv.set_stand_power`) raises ``standing``
+to that power: a shaped training reward for the privileged experts that pays a hunched gait
+less than an upright one.
 """
 
 from __future__ import annotations
@@ -69,11 +73,16 @@ class Stickman(base.Task):
         move_speed: target forward speed (0 for standing and flipping).
         flip: reward spinning about the y axis instead of moving forward.
         random: seed or ``RandomState`` for initial states.
+
+    Attributes:
+        stand_power: the stand term enters the reward raised to this power (1: the task's
+            own reward; see the module docstring).
     """
 
     def __init__(self, move_speed: float = 0.0, flip: bool = False, random=None) -> None:
         self._move_speed = move_speed
         self._flip = flip
+        self.stand_power = 1.0
         super().__init__(random=random)
 
     def initialize_episode(self, physics: Physics) -> None:
@@ -95,7 +104,7 @@ class Stickman(base.Task):
             physics.torso_height(), bounds=(STAND_HEIGHT, float("inf")), margin=STAND_HEIGHT / 2
         )
         upright = (1 + physics.torso_upright()) / 2
-        stand_reward = (3 * standing + upright) / 4
+        stand_reward = ((3 * standing + upright) / 4) ** self.stand_power
         if self._flip:
             spin = rewards.tolerance(
                 physics.angular_momentum_y(),

@@ -59,6 +59,10 @@ class ExpertConfig:
         train_low_foot: with a value (``bfoot`` or ``ffoot``), cheetah stand's training
             episodes are scored as a stand on that foot only (``DMCEnv.set_low_foot``; the
             task's own reward takes either foot). Evaluations use the task's own reward.
+        train_stand_power: with a value, the stickman's training episodes are scored with
+            the stand term of its reward raised to this power (``DMCEnv.set_stand_power``):
+            a shaped reward that pays an upright gait more than a hunched one at the same
+            speed. Evaluations use the task's own reward (power 1).
         init_alpha_warm: the entropy temperature a warm-started run begins with, in place of
             ``init_alpha``: the actor it starts from is near-deterministic, and a cold
             temperature's entropy bonus first makes it random (stickman-run started from
@@ -92,6 +96,7 @@ class ExpertConfig:
     init_alpha_warm: float = 1e-3
     train_move_speed: float | None = None
     train_low_foot: str | None = None
+    train_stand_power: float | None = None
 
     def __post_init__(self) -> None:
         cut = self.train_episode_steps
@@ -123,6 +128,11 @@ class ExpertConfig:
             isinstance(speed, bool) or not isinstance(speed, (int, float)) or not speed > 0
         ):
             raise ValueError(f"train_move_speed must be a positive number or None, got {speed!r}")
+        power = self.train_stand_power
+        if power is not None and (
+            isinstance(power, bool) or not isinstance(power, (int, float)) or not power >= 1
+        ):
+            raise ValueError(f"train_stand_power must be a number >= 1 or None, got {power!r}")
         if self.train_low_foot not in (None, "bfoot", "ffoot"):
             raise ValueError(
                 f"train_low_foot must be 'bfoot', 'ffoot' or None, got {self.train_low_foot!r}"
@@ -260,6 +270,10 @@ TASK_TRAIN_MOVE_SPEED: dict[str, float] = {}
 # what the prompt says (results/issue19: the stand goal Q(e_g) decodes to a tipped body).
 TASK_TRAIN_LOW_FOOT: dict[str, str] = {"cheetah-stand": "bfoot"}
 
+# Shaped training reward (ExpertConfig.train_stand_power) per task: the power the stickman's
+# stand term is raised to in training episodes. None yet: see results/issue15.
+TASK_TRAIN_STAND_POWER: dict[str, float] = {}
+
 TASK_TRAIN_EPISODE: dict[str, int] = {
     "quadruped-stand": 150,
     "quadruped-walk": 150,
@@ -282,8 +296,8 @@ TASK_INIT: dict[str, str] = {
 
 def task_config(task: str, name: str = "small", **overrides: object) -> ExpertConfig:
     """Preset ``name`` with, for the ``small`` preset (the shipped experts'), the task's step
-    budget, early-stop score, training-episode cut, tilt curriculum and shaped target speed
-    where it has them."""
+    budget, early-stop score, training-episode cut, tilt curriculum and shaped training
+    rewards where it has them."""
     given = (
         {
             "steps": TASK_STEPS.get(task),
@@ -292,6 +306,7 @@ def task_config(task: str, name: str = "small", **overrides: object) -> ExpertCo
             "tilt_curriculum": TASK_TILT_CURRICULUM.get(task),
             "train_move_speed": TASK_TRAIN_MOVE_SPEED.get(task),
             "train_low_foot": TASK_TRAIN_LOW_FOOT.get(task),
+            "train_stand_power": TASK_TRAIN_STAND_POWER.get(task),
         }
         if name == "small"
         else {}
