@@ -393,8 +393,17 @@ def test_a_shaped_target_speed_scores_run_like_walk_and_only_where_a_task_has_on
         action = rng.uniform(-1, 1, walk.action_space.shape).astype(np.float32)
         (_, r_walk, *_), (_, r_run, *_) = walk.step(action), run.step(action)
         assert r_run == pytest.approx(r_walk)
-    with pytest.raises(ValueError, match="cheetah-run has no target speed"):
-        make_state_env("cheetah-run").unwrapped.set_target_speed(2.0)
+    # the quadruped's run at its walk's speed (dm_control's desired_speed 0.5) is its walk
+    q_walk, q_run = make_state_env("quadruped-walk"), make_state_env("quadruped-run")
+    q_run.unwrapped.set_target_speed(0.5)
+    q_walk.reset(seed=2), q_run.reset(seed=2)
+    for _ in range(20):
+        action = rng.uniform(-1, 1, q_walk.action_space.shape).astype(np.float32)
+        (_, r_walk, *_), (_, r_run, *_) = q_walk.step(action), q_run.step(action)
+        assert r_run == pytest.approx(r_walk)
+    for no_speed in ("cheetah-run", "quadruped-stand"):
+        with pytest.raises(ValueError, match=f"{no_speed} has no target speed"):
+            make_state_env(no_speed).unwrapped.set_target_speed(2.0)
     with pytest.raises(ValueError, match="positive number of m/s"):
         run.unwrapped.set_target_speed(0.0)
     with pytest.raises(ValueError, match="train_move_speed must be a positive number"):

@@ -41,7 +41,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         "--train-move-speed",
         type=float,
         help="score training episodes with the task's reward at this target speed (m/s; "
-        "walk and run of walker and stickman): a shaped reward, evaluations keep the task's "
+        "walk and run of walker, stickman and quadruped): a shaped reward, evaluations keep the task's "
         "own (default: the task's setting, see experts.config.TASK_TRAIN_MOVE_SPEED); fixed "
         "for a run",
     )

@@ -136,25 +136,27 @@ class DMCEnv(PromptEnv):
         task.low_foot = foot
 
     def set_target_speed(self, speed: float) -> None:
-        """Change the target speed of this env's locomotion reward (the walker's and the
-        stickman's walk and run: ``v`` of ``tol(forward_velocity, [v, inf), margin v/2)``) to
-        ``speed`` m/s: a shaped training reward for the privileged experts
+        """Change the target speed of this env's locomotion reward to ``speed`` m/s: ``v`` of
+        ``tol(forward_velocity, [v, inf), margin v/2)`` for the walker's and the stickman's
+        walk and run, of ``tol(torso_velocity, [v, inf), margin v)`` for the quadruped's
+        (dm_control's ``desired_speed``). A shaped training reward for the privileged experts
         (``ExpertConfig.train_move_speed``); the task's own reward is unchanged elsewhere.
 
         Raises:
-            ValueError: a task without a target speed (standing, flipping, cheetah,
-                quadruped), or a speed that is not a positive number.
+            ValueError: a task without a target speed (standing, flipping, cheetah), or a
+                speed that is not a positive number.
         """
         task = self._dmc.task
-        current = getattr(task, "_move_speed", None)
+        attribute = "_desired_speed" if hasattr(task, "_desired_speed") else "_move_speed"
+        current = getattr(task, attribute, None)
         if not isinstance(current, (int, float)) or current <= 0:
             raise ValueError(
                 f"{self.task_spec.name} has no target speed to change (only the walk and run "
-                "tasks of walker and stickman have one)"
+                "tasks of walker, stickman and quadruped have one)"
             )
         if isinstance(speed, bool) or not isinstance(speed, (int, float)) or not speed > 0:
             raise ValueError(f"target speed must be a positive number of m/s, got {speed!r}")
-        task._move_speed = float(speed)
+        setattr(task, attribute, float(speed))
 
     def set_stand_power(self, power: float) -> None:
         """Raise the stickman's stand term (torso height and uprightness) to ``power`` in this

@@ -53,7 +53,7 @@ class ExpertConfig:
             ``learning_starts`` steps before them are then acted by that actor, not at random.
         train_move_speed: with a value, training episodes are scored with the task's
             reward at this target speed (m/s) in place of its own (``DMCEnv.set_target_speed``;
-            walk and run of walker and stickman only): a shaped reward whose speed term
+            walk and run of walker, stickman and quadruped): a shaped reward whose speed term
             saturates sooner. Evaluations (checkpoints, snapshots, ``expert eval``) always use
             the task's own reward; training returns in the log and TensorBoard are shaped.
         train_low_foot: with a value (``bfoot`` or ``ffoot``), cheetah stand's training
