@@ -66,6 +66,23 @@ def test_gait_words_follow_the_froude_number_of_each_body():
     )
 
 
+def test_only_a_body_that_stays_in_place_is_standing():
+    """An upright walker, stickman or quadruped on the move is "upright", never "standing":
+    the stand prompts say "standing", and walking clips must not share the word."""
+    rng = np.random.default_rng(0)
+    moving = [("walker", _walker(speed=1.5)), ("quadruped", _quadruped(1.0))]
+    still = [("walker", _walker()), ("quadruped", _quadruped(0.0))]
+    for _ in range(20):
+        for domain, states in moving:
+            assert "standing" not in caption_clip(domain, states, rng)
+    standing = [
+        "standing" in caption_clip(domain, states, rng)
+        for _ in range(20)
+        for domain, states in still
+    ]
+    assert 0 < sum(standing) < len(standing)  # a paraphrase among others
+
+
 def _cheetah_on_one_end(pitch):
     s = _cheetah(pitch=pitch)
     s[:, 0] = 0.1 - cheetah_feet_heights(s).min(1)  # rootz: the lower foot on the floor

@@ -90,13 +90,24 @@ def _spin_phrase(w: float, rng: np.random.Generator) -> str | None:
     return None
 
 
+def _is_still(v: float, leg: float, w: float) -> bool:
+    """Whether a body with legs ``leg`` metres long, moving at ``v`` m/s and turning at
+    ``w`` rad/s, stays in place (the speed words' "holding still")."""
+    return v * v / (GRAVITY * leg) < STILL_FROUDE and abs(w) <= SPIN
+
+
 def _posture_phrase(
-    upright: float, height: float | None, tall: float, rng: np.random.Generator
+    upright: float, height: float | None, tall: float, still: bool, rng: np.random.Generator
 ) -> str:
+    """Words for the torso's posture. Only a body that stays in place is "standing": a
+    walker striding upright is "upright", so that standing and walking clips are not
+    captioned with the same posture words (the stand prompts say "standing")."""
     if upright < INVERTED:
         return _pick(rng, ("upside down", "lying on its back", "turned over"))
     if upright > UPRIGHT and (height is None or height > tall):
-        return _pick(rng, ("upright", "standing tall", "balanced on its feet"))
+        if still:
+            return _pick(rng, ("standing upright", "standing tall", "balanced on its feet"))
+        return _pick(rng, ("upright", "holding its body tall", "with its torso straight"))
     if height is not None and height < 0.5 * tall:
         return _pick(rng, ("lying on the ground", "collapsed on the floor", "down on the ground"))
     return _pick(rng, ("crouched", "bent over", "leaning"))
@@ -203,7 +214,8 @@ def _planar(
         upright = float(s[:, 0].mean())
         height = float(s[:, 2 * bodies].mean())
         v, w = float(s[:, 2 * bodies + 2].mean()), float(s[:, 2 * bodies + 3].mean())
-        posture = _posture_phrase(upright, height, tall, rng)
+        still = _is_still(v, LEG_LENGTH[domain], w)
+        posture = _posture_phrase(upright, height, tall, still, rng)
         return _locomotion(_pick(rng, BODIES[domain]), posture, v, LEG_LENGTH[domain], w, rng)
 
     return caption
@@ -214,7 +226,7 @@ def _quadruped(s: np.ndarray, rng: np.random.Generator) -> str:
     v, upright = float(s[:, 44].mean()), float(s[:, 47].mean())
     return _locomotion(
         _pick(rng, BODIES["quadruped"]),
-        _posture_phrase(upright, None, 0.0, rng),
+        _posture_phrase(upright, None, 0.0, _is_still(v, LEG_LENGTH["quadruped"], 0.0), rng),
         v,
         LEG_LENGTH["quadruped"],
         0.0,
