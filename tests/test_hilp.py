@@ -190,3 +190,18 @@ def test_batches_pair_each_state_with_its_next_frame_and_a_later_goal(hilp_run):
     assert not batch.at_goal.any()  # goals of the same episode lie strictly later
     episodes, steps = sampler.locate(200)
     assert (steps < dataset.lengths[episodes]).all()
+
+
+def test_regressed_latents_lie_on_the_sphere_under_bf16_autocast():
+    """The latents that regress a batch state's reward solve with ``pinv`` in float32: the
+    small preset trains under bf16 autocast on CPUs that have it, and pinv takes no bf16.
+    Latents lie on the sphere of radius ``sqrt(d)``."""
+    from founder_gym.baselines.hilp_pretrain import _latents
+
+    config = preset("tiny", mix_ratio=1.0)
+    features = torch.randn(32, config.latent_dim)
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        z = _latents(None, features, config)
+    assert z.shape == (32, config.latent_dim) and z.dtype == torch.float32
+    radius = torch.full((32,), config.latent_dim**0.5)
+    assert torch.allclose(z.norm(dim=-1), radius, atol=1e-4)

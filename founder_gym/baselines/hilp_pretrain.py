@@ -104,9 +104,12 @@ def _latents(nets: HILPNetworks, features: torch.Tensor, c: HILPConfig) -> torch
     z = sample_sphere(n, c.latent_dim).to(features)
     chosen = torch.rand(n) < c.mix_ratio
     if chosen.any():
-        cov = features.T @ features / n
-        picked = features[torch.randperm(n)[chosen]]
-        z[chosen] = to_sphere(picked @ torch.linalg.pinv(cov))
+        # in float32 even under bf16 autocast: linalg.pinv takes no bfloat16
+        with torch.autocast(features.device.type, enabled=False):
+            f = features.float()
+            cov = f.T @ f / n
+            picked = f[torch.randperm(n)[chosen]]
+            z[chosen] = to_sphere(picked @ torch.linalg.pinv(cov)).to(z)
     return z
 
 
