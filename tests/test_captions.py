@@ -81,6 +81,11 @@ def test_only_a_body_that_stays_in_place_is_standing():
         for domain, states in still
     ]
     assert 0 < sum(standing) < len(standing)  # a paraphrase among others
+    # a walker bent over at the hips stands when it stays in place, not when it moves
+    bowing = _walker(upright=0.1, height=1.0)
+    assert any("standing" in caption_clip("walker", bowing, rng) for _ in range(20))
+    bent_moving = _walker(upright=0.1, height=1.0, speed=1.5)
+    assert not any("standing" in caption_clip("walker", bent_moving, rng) for _ in range(20))
 
 
 def _cheetah_on_one_end(pitch):

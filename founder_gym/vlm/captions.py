@@ -99,9 +99,10 @@ def _is_still(v: float, leg: float, w: float) -> bool:
 def _posture_phrase(
     upright: float, height: float | None, tall: float, still: bool, rng: np.random.Generator
 ) -> str:
-    """Words for the torso's posture. Only a body that stays in place is "standing": a
-    walker striding upright is "upright", so that standing and walking clips are not
-    captioned with the same posture words (the stand prompts say "standing")."""
+    """Words for the torso's posture. Only a body that stays in place on its feet is
+    "standing" (upright, or bent over at the hips when its height is known): a walker
+    striding upright is "upright", so that standing and walking clips do not share their
+    posture words (the stand prompts say "standing")."""
     if upright < INVERTED:
         return _pick(rng, ("upside down", "lying on its back", "turned over"))
     if upright > UPRIGHT and (height is None or height > tall):
@@ -110,6 +111,8 @@ def _posture_phrase(
         return _pick(rng, ("upright", "holding its body tall", "with its torso straight"))
     if height is not None and height < 0.5 * tall:
         return _pick(rng, ("lying on the ground", "collapsed on the floor", "down on the ground"))
+    if still and height is not None:
+        return _pick(rng, ("standing bent over", "standing hunched forward", "bent over in place"))
     return _pick(rng, ("crouched", "bent over", "leaning"))
 
 
