@@ -490,9 +490,20 @@ def test_a_shaped_stand_power_pays_a_hunched_stickman_less_and_only_the_stickman
         env.unwrapped.set_stand_power(0.5)
     with pytest.raises(ValueError, match="train_stand_power must be"):
         ExpertConfig(train_stand_power=0.0)
+    with pytest.raises(ValueError, match="stop_at must be a positive"):
+        ExpertConfig(stop_at=-0.5)
     config = preset("tiny", steps=200, checkpoint_every=200, learning_starts=100)
     train_expert(
         "stickman-run", tmp_path / "run", replace(config, train_stand_power=2.0), progress=False
     )
     saved = json.loads((tmp_path / "run" / "config.json").read_text())["config"]
     assert saved["train_stand_power"] == 2.0
+
+
+def test_the_train_command_records_the_shaping_and_stop_it_is_given(tmp_path):
+    run = tmp_path / "run"
+    args = ["expert", "train", "stickman-stand", "--preset", "tiny", "--steps", "1000"]
+    args += ["--run", str(run), "--stop-at", "0.9", "--train-stand-power", "2"]
+    assert main(args) == 0
+    saved = json.loads((run / "config.json").read_text())["config"]
+    assert saved["stop_at"] == 0.9 and saved["train_stand_power"] == 2.0

@@ -54,6 +54,12 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         "a run",
     )
     q.add_argument(
+        "--stop-at",
+        type=float,
+        help="stop once two consecutive checkpoint evaluations reach this normalized score "
+        "(default: the task's, experts.config.TASK_STOP); fixed for a run",
+    )
+    q.add_argument(
         "--train-stand-power",
         type=float,
         help="score the stickman's training episodes with its stand term (torso height, "
@@ -126,6 +132,7 @@ def _train(args: argparse.Namespace, console: Console) -> int:
             train_move_speed=args.train_move_speed,
             train_low_foot=args.train_low_foot,
             train_stand_power=args.train_stand_power,
+            stop_at=args.stop_at,
         )
     report = train_expert(args.task, run, config, seed=args.seed, init_from=init)
     console.print(

@@ -128,6 +128,11 @@ class ExpertConfig:
             isinstance(speed, bool) or not isinstance(speed, (int, float)) or not speed > 0
         ):
             raise ValueError(f"train_move_speed must be a positive number or None, got {speed!r}")
+        stop = self.stop_at
+        if stop is not None and (
+            isinstance(stop, bool) or not isinstance(stop, (int, float)) or not stop > 0
+        ):
+            raise ValueError(f"stop_at must be a positive normalized score or None, got {stop!r}")
         power = self.train_stand_power
         if power is not None and (
             isinstance(power, bool) or not isinstance(power, (int, float)) or not power >= 1
