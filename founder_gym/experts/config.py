@@ -264,9 +264,11 @@ TASK_TILT_CURRICULUM: dict[str, float] = {
 }
 
 # Shaped training reward (ExpertConfig.train_move_speed) per task: the target speed (m/s)
-# that training episodes are scored at in place of the task's own. None yet: see
-# results/issue15 for the runs that tried it.
-TASK_TRAIN_MOVE_SPEED: dict[str, float] = {}
+# that training episodes are scored at in place of the task's own. quadruped-run at its
+# own 5 m/s had settled at 1.1 m/s (0.62 normalized, no faster than the walk expert); at a
+# 3 m/s target (a steeper speed term) it went from 0.55 to 0.75 in 125k steps, at 2.25 m/s.
+# stickman-run at 4 m/s stayed at 0.31 (results/issue15).
+TASK_TRAIN_MOVE_SPEED: dict[str, float] = {"quadruped-run": 3.0}
 
 # Shaped training reward (ExpertConfig.train_low_foot) per task: the foot cheetah stand's
 # training episodes must stand on. The task's reward takes either foot, and SAC found the
