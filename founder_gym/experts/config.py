@@ -14,6 +14,14 @@ from founder_gym.common.presets import choose
 ALGORITHMS = ("sac",)
 
 
+def _number_above(value: object, low: float, strict: bool) -> bool:
+    """Whether ``value`` is a real number (not a bool) above ``low`` (or at it, when not
+    ``strict``)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return False
+    return value > low if strict else value >= low
+
+
 @dataclass(frozen=True)
 class ExpertConfig:
     """Soft actor-critic on the privileged state.
@@ -123,21 +131,13 @@ class ExpertConfig:
                 f"init_alpha and init_alpha_warm must be > 0, got {self.init_alpha}, "
                 f"{self.init_alpha_warm}"
             )
-        speed = self.train_move_speed
-        if speed is not None and (
-            isinstance(speed, bool) or not isinstance(speed, (int, float)) or not speed > 0
+        for name, value, low, what in (
+            ("train_move_speed", self.train_move_speed, 0.0, "a positive number"),
+            ("stop_at", self.stop_at, 0.0, "a positive normalized score"),
+            ("train_stand_power", self.train_stand_power, 1.0, "a number >= 1"),
         ):
-            raise ValueError(f"train_move_speed must be a positive number or None, got {speed!r}")
-        stop = self.stop_at
-        if stop is not None and (
-            isinstance(stop, bool) or not isinstance(stop, (int, float)) or not stop > 0
-        ):
-            raise ValueError(f"stop_at must be a positive normalized score or None, got {stop!r}")
-        power = self.train_stand_power
-        if power is not None and (
-            isinstance(power, bool) or not isinstance(power, (int, float)) or not power >= 1
-        ):
-            raise ValueError(f"train_stand_power must be a number >= 1 or None, got {power!r}")
+            if value is not None and not _number_above(value, low, strict=low == 0.0):
+                raise ValueError(f"{name} must be {what} or None, got {value!r}")
         if self.train_low_foot not in (None, "bfoot", "ffoot"):
             raise ValueError(
                 f"train_low_foot must be 'bfoot', 'ffoot' or None, got {self.train_low_foot!r}"

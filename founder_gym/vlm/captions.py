@@ -53,9 +53,15 @@ BODIES: dict[str, tuple[str, ...]] = {
 }
 
 
+def _froude(v: float, leg: float) -> float:
+    """The Froude number of forward speed ``v`` (m/s) for legs ``leg`` metres long, signed:
+    negative when moving backward."""
+    return v * abs(v) / (GRAVITY * leg)
+
+
 def _speed_phrase(v: float, leg: float, rng: np.random.Generator) -> str:
     """Words for forward speed ``v`` (m/s) of a body with legs ``leg`` metres long."""
-    froude = v * abs(v) / (GRAVITY * leg)  # signed: negative when moving backward
+    froude = _froude(v, leg)
     if froude >= RUN_FROUDE:
         return _pick(
             rng,
@@ -93,7 +99,7 @@ def _spin_phrase(w: float, rng: np.random.Generator) -> str | None:
 def _is_still(v: float, leg: float, w: float) -> bool:
     """Whether a body with legs ``leg`` metres long, moving at ``v`` m/s and turning at
     ``w`` rad/s, stays in place (the speed words' "holding still")."""
-    return v * v / (GRAVITY * leg) < STILL_FROUDE and abs(w) <= SPIN
+    return abs(_froude(v, leg)) < STILL_FROUDE and abs(w) <= SPIN
 
 
 def _posture_phrase(
