@@ -113,6 +113,10 @@ def test_cheetah_standing_on_either_end_is_told_by_its_feet():
     handstand = [caption_clip("cheetah", front, rng) for _ in range(60)]
     assert not any(re.search("person|human", t) for t in handstand), handstand
     assert any("handstand" in t for t in handstand), handstand
+    # level on both feet it is sometimes likened to a four-legged animal, on one end never
+    levels = [caption_clip("cheetah", _cheetah(), rng) for _ in range(60)]
+    assert any("four-legged animal" in t for t in levels), levels
+    assert not any("animal" in t for t in back_stand + handstand)
 
 
 def test_reach_and_crafter_and_kitchen():

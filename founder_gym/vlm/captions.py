@@ -211,7 +211,17 @@ def _cheetah(s: np.ndarray, rng: np.random.Generator) -> str:
     elif abs(np.cos(pitch)) < 0.3 or np.cos(pitch) < INVERTED:
         posture = _pick(rng, ("upside down", "on its back", "flipped over"))
     else:
-        posture = _pick(rng, ("level on both legs", "horizontal", "on its feet"))
+        # level on both feet it has the outline of a four-legged animal seen from the side
+        # (the likeness a watcher names, as the person of its stand on the back foot)
+        posture = _pick(
+            rng,
+            (
+                "level on both legs",
+                "horizontal",
+                "on all fours like a four-legged animal",
+                "level, shaped like a four-legged animal",
+            ),
+        )
     return _locomotion(body, posture, v, LEG_LENGTH["cheetah"], w, rng)
 
 
