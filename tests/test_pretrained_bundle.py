@@ -145,3 +145,45 @@ def test_a_bundle_refuses_other_data_vlms_presets_and_more_steps(source, tmp_pat
     (broken / BUNDLE_FILE).write_text(json.dumps({**manifest, "format": 99}))
     with pytest.raises(CheckpointError, match="format 99"):
         read_bundle(broken)
+
+
+def test_a_bundle_is_regrounded_in_another_vlm(source, tmp_path):
+    agent, vlm, bundle, root = source
+    data = OfflineDataset(root / "reach-a-v0")
+    weights = train_mini(  # another VLM: other weights, so another identity
+        [data],
+        tmp_path / "mini-b.safetensors",
+        MiniConfig(dim=32, image_size=32, channels=(8, 16, 16)),
+        MiniTrainConfig(steps=10, batch_size=16, seed=1),
+        progress=False,
+    )
+    other_vlm = load_vlm("mini", weights=weights)
+    assert other_vlm.identity != vlm.identity
+    new = Founder(
+        "reach",
+        vlm=other_vlm,
+        preset="tiny",
+        run_dir=tmp_path / "run",
+        progress=False,
+        stage_steps={"mapping": 12, "aligner": 10},
+    )
+    with pytest.raises(ValueError, match="pretrained with vlm"):
+        new.pretrain(data, bundle)  # without reground another VLM is refused
+    assert not (tmp_path / "run" / "wm").exists()
+    new.pretrain(data, bundle, reground=True)
+    for stage in ("wm", "wm/grounding/distance"):  # installed as trained
+        before = load_file(str(agent.run / stage / "checkpoint" / "model.safetensors"))
+        after = load_file(str(new.run / stage / "checkpoint" / "model.safetensors"))
+        for key, value in before.items():
+            torch.testing.assert_close(after[key], value, rtol=1e-3, atol=1e-3)
+        state = json.loads((new.run / stage / "checkpoint" / "state.json").read_text())
+        assert state["installed_from"] == str(bundle.resolve())
+    mapping = new.run / "wm" / "grounding" / f"mapping-{other_vlm.identity}"
+    state = json.loads((mapping / "checkpoint" / "state.json").read_text())
+    assert state["step"] == 12 and "installed_from" not in state  # trained here, its budget
+    assert not (new.run / "wm" / "grounding" / f"mapping-{vlm.identity}").exists()
+    assert new.layout.aligner(other_vlm.identity).is_file()
+    assert not new.layout.aligner(vlm.identity).exists()
+    manifest = read_bundle(export_pretraining(new.run, tmp_path / "bundle-b").parent)
+    assert manifest["vlm"] == other_vlm.identity
+    assert manifest["stages"]["mapping"]["steps"] == 12

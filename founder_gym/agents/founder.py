@@ -161,10 +161,15 @@ class Founder:
         return with_stage_steps(replace(config, behavior=behavior), self.stage_steps)
 
     def pretrain(
-        self, dataset: str | Path | OfflineDataset, pretrained: str | Path | None = None
+        self,
+        dataset: str | Path | OfflineDataset,
+        pretrained: str | Path | None = None,
+        reground: bool = False,
     ) -> Founder:
         """Run the pretraining stages that are not done yet (resuming partial ones), after
         installing the bundle ``pretrained`` (:mod:`~founder_gym.agents.pretrained`) if given.
+        With ``reground``, a bundle of another VLM gives its world model and distance only,
+        and the aligner and mapping are trained for this agent's VLM.
 
         Raises:
             DatasetError: a dataset of another domain or than the run's (or the bundle's kind).
@@ -179,7 +184,7 @@ class Founder:
             )
         if pretrained is not None:  # its stages are final: their steps become the budgets
             args = (self.run, data, self.vlm.identity, self.preset, self.stage_steps)
-            self.stage_steps = install_pretraining(pretrained, *args)
+            self.stage_steps = install_pretraining(pretrained, *args, reground=reground)
         config = self.config(data.image_size)
         self.run.mkdir(parents=True, exist_ok=True)
         self._write_meta(data)

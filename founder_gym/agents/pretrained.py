@@ -46,6 +46,8 @@ BUNDLE_FILE = "pretraining.json"
 BUNDLE_FORMAT = 1
 # The stages a bundle holds, each with its weights file inside the bundle.
 BUNDLE_STAGES = ("wm", "mapping", "distance")
+# The stages (besides the aligner) that depend on the VLM: retrained when regrounding.
+VLM_STAGES = ("mapping",)
 ALIGNER_FILE = "aligner.safetensors"
 ALIGNER_DIAGNOSTIC_FILE = "aligner.diagnostic.json"
 # Each stage's held-out health record (read by `founder-gym doctor` and the report).
@@ -166,6 +168,7 @@ def install_pretraining(
     vlm_identity: str,
     preset: str,
     stage_steps: dict[str, int] | None = None,
+    reground: bool = False,
 ) -> dict[str, int]:
     """Write the bundle's stages into ``run_dir`` as finished checkpoints for ``data``;
     returns the stage steps a :class:`~founder_gym.agents.Founder` must ask for to use them
@@ -173,18 +176,25 @@ def install_pretraining(
 
     Stages the run already holds are left as they are (nothing written is replaced).
 
+    With ``reground``, a bundle of another VLM than ``vlm_identity`` is accepted: only its
+    VLM-independent stages (world model and distance) are installed, and the aligner and
+    mapping are left for the run to train for ``vlm_identity`` (``stage_steps``'s mapping
+    budget, or the preset's).
+
     Raises:
         CheckpointError: not a bundle.
         DatasetError: ``data`` differs from the bundle's source dataset in domain, image
             size or action space.
-        ValueError: another VLM or preset than the bundle's, or ``stage_steps`` asking an
-            installed stage for more steps than it has.
+        ValueError: another VLM (without ``reground``) or preset than the bundle's, or
+            ``stage_steps`` asking an installed stage for more steps than it has.
     """
     from founder_gym.worldmodel.trainer import dataset_summary
 
     bundle = Path(bundle)
     manifest = read_bundle(bundle)
-    for key, given in (("vlm", vlm_identity), ("preset", preset)):
+    grounded = manifest["vlm"] == vlm_identity  # the bundle's aligner and mapping fit
+    checks = (("preset", preset),) if reground else (("vlm", vlm_identity), ("preset", preset))
+    for key, given in checks:
         if manifest[key] != given:
             raise ValueError(
                 f"{bundle}: the bundle was pretrained with {key} {manifest[key]!r}, "
@@ -198,7 +208,8 @@ def install_pretraining(
                 f"{manifest['source_dataset'].get(key)!r}; {data.root} has {summary[key]!r}"
             )
     steps = dict(stage_steps or {})
-    for name in BUNDLE_STAGES:
+    installed = [n for n in BUNDLE_STAGES if grounded or n not in VLM_STAGES]
+    for name in installed:
         have = manifest["stages"][name]["steps"]
         if steps.get(name, have) > have:
             raise ValueError(
@@ -221,13 +232,15 @@ def install_pretraining(
         }
         layout.meta.write_text(json.dumps(meta, indent=2))
     for name, stage in _stage_dirs(layout, vlm_identity).items():
+        if name not in installed:
+            continue
         entry = manifest["stages"][name]
         config = dict(entry["config"])
         if name == "wm":
             config["dataset"] = summary
         health = (bundle / entry["health"], HEALTH_FILES[name]) if "health" in entry else None
         _install_stage(stage, bundle / entry["weights"], config, entry["steps"], bundle, health)
-    if not layout.aligner(vlm_identity).exists():
+    if grounded and not layout.aligner(vlm_identity).exists():
         shutil.copyfile(bundle / ALIGNER_FILE, layout.aligner(vlm_identity))
         if (bundle / ALIGNER_DIAGNOSTIC_FILE).is_file():
             shutil.copyfile(

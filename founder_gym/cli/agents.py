@@ -59,6 +59,12 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         help="install this pretraining bundle (`pretrain export`) into the run first: its world "
         "model, mapping, distance and aligner are used as trained",
     )
+    p.add_argument(
+        "--reground",
+        action="store_true",
+        help="with --pretrained of another VLM: install its world model and distance only, "
+        "and train the aligner and mapping for this VLM",
+    )
     p.add_argument("--out", required=True, help="where the agent is saved")
     add_vlm_arguments(p)
     p.set_defaults(func=_learn)
@@ -134,7 +140,7 @@ def _learn(args: argparse.Namespace, console: Console) -> int:
         seed=args.seed,
         stage_steps=stage_steps,
     )
-    agent.pretrain(args.dataset, args.pretrained)
+    agent.pretrain(args.dataset, args.pretrained, args.reground)
     if prompt is None:
         agent.learn(args.dataset, total_steps=args.steps)
     else:
