@@ -8,7 +8,13 @@ from founder_gym.data.dataset import OfflineDataset
 from founder_gym.data.policies import PolicyConfig
 from founder_gym.data.recipes import Part
 from founder_gym.tasks import TASKS
-from founder_gym.vlm.evaluate import PARAPHRASES, expert_windows, retrieval, zero_shot
+from founder_gym.vlm.evaluate import (
+    PARAPHRASES,
+    expert_windows,
+    prompt_precision,
+    retrieval,
+    zero_shot,
+)
 from founder_gym.vlm.mini import MiniConfig, MiniVLM
 from founder_gym.vlm.train_mini import MiniTrainConfig, train_mini
 
@@ -62,12 +68,48 @@ def test_eval_on_a_tiny_model(tmp_path):
     shot = zero_shot(vlm, data, per_task=8)
     assert shot.clips == 16 and set(shot.per_task) == {"reach-top-left", "reach-bottom-right"}
     assert 0.0 <= shot.accuracy_paper <= 1.0
+    _prompt_precision(vlm, data)
     from founder_gym.cli.main import main
 
     assert (
         main(["vlm", "eval", str(root), "--model", str(path), "--clips", "32", "--per-task", "4"])
         == 0
     )
+
+
+def _prompt_precision(vlm, data):
+    import torch
+
+    from founder_gym.tasks import get_task
+
+    result = prompt_precision(vlm, data, top=0.05)
+    experts = {"reach-top-left", "reach-bottom-right"}
+    assert set(result.per_task) == experts and result.top == int(0.05 * result.steps)
+    steps = {t: sum(data.lengths[i] + 1 for i in range(len(data)) if
+                    data.source(i).get("task") == t and data.source(i)["policy"] == "expert")
+             for t in experts}  # fmt: skip
+    for task in experts:
+        assert result.chance[task] == pytest.approx(steps[task] / result.steps)
+        assert 0.0 <= result.per_task[task] <= 1.0
+    # clips that tell the tasks apart: every prompt's nearest clips are its own expert's
+    prompts = {get_task(t).prompt: t for t in experts}
+    axis = {t: torch.eye(vlm.dim)[i] for i, t in enumerate(sorted(experts))}
+    labels = iter([data.source(i) for i in range(len(data))])
+
+    def embed_steps(images):
+        source = next(labels)
+        noise = 0.1 * torch.randn(len(images), vlm.dim)
+        if source["policy"] == "expert":
+            return axis[source["task"]] + noise
+        return noise
+
+    vlm.embed_steps = embed_steps
+    vlm.embed_text = lambda texts: torch.stack([axis[prompts[t]] for t in texts])
+    sharp = prompt_precision(vlm, data, top=0.05)
+    assert sharp.per_task == {t: 1.0 for t in experts}
+    del vlm.embed_steps, vlm.embed_text
+    with pytest.raises(ValueError, match="top must be in"):
+        prompt_precision(vlm, data, top=0.0)
 
 
 def test_aligner_raises_text_to_clip_cosine_on_the_shipped_mini(tmp_path):

@@ -77,6 +77,12 @@ def _add_eval(vsub: argparse._SubParsersAction) -> None:
         "--per-task", type=int, default=32, help="expert clips per task for classification"
     )
     q.add_argument(
+        "--top",
+        type=float,
+        help="share of step clips nearest each prompt counted by prompt precision (default: "
+        "founder_gym.vlm.evaluate.PROMPT_TOP, the nearest 1%%)",
+    )
+    q.add_argument(
         "--all-episodes",
         action="store_true",
         help="classify clips of every episode (default: the mini VLM's held-out episodes)",
@@ -156,7 +162,7 @@ def _eval(args: argparse.Namespace, console: Console) -> int:
 
     from founder_gym.data.dataset import OfflineDataset
     from founder_gym.vlm.aligner import load_aligner
-    from founder_gym.vlm.evaluate import retrieval, zero_shot
+    from founder_gym.vlm.evaluate import PROMPT_TOP, prompt_precision, retrieval, zero_shot
     from founder_gym.vlm.train_mini import MiniTrainConfig
 
     vlm = vlm_from_args(args)
@@ -171,8 +177,21 @@ def _eval(args: argparse.Namespace, console: Console) -> int:
         shot.add_column(
             name, justify="left" if name in ("domain", "per task (paper prompts)") else "right"
         )
+    top = PROMPT_TOP if args.top is None else args.top
+    near = Table(
+        title=f"prompt precision: the nearest {top:.0%} of step clips ({split}) to each "
+        "task's paper prompt that are its expert's"
+    )
+    for name in ("domain", "steps", "mean", "per task (chance)"):
+        near.add_column(name, justify="right" if name in ("steps", "mean") else "left")
     for path in args.datasets:
         data = OfflineDataset(path)
+        try:
+            p = prompt_precision(vlm, data, top, aligner=aligner, holdout_every=holdout)
+            tasks = ", ".join(f"{t}: {v:.2f} ({p.chance[t]:.2f})" for t, v in p.per_task.items())
+            near.add_row(p.domain, str(p.steps), f"{p.mean:.2f}", tasks)
+        except ValueError as error:
+            console.print(f"[yellow]{error}[/yellow]")
         r = retrieval(vlm, data, clips=args.clips)
         ret.add_row(r.domain, str(r.queries), f"{r.recall_at_1:.2f}", f"{r.recall_at_5:.2f}")
         try:
@@ -186,6 +205,7 @@ def _eval(args: argparse.Namespace, console: Console) -> int:
         )
     console.print(ret)
     console.print(shot)
+    console.print(near)
     return 0
 
 

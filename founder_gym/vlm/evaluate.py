@@ -6,6 +6,10 @@
   ground-truth reward is highest (the expert runs are training runs: early clips do not
   show the task) are ranked against the domain's task prompts, the paper's and our
   paraphrases; accuracy = the clip's own task ranks first.
+- Prompt precision: what FOUNDER's goal for a prompt is grounded in. Every step's clip of
+  the held-out episodes (random, exploration and every expert's) is ranked by similarity
+  to each task's prompt; precision = the share of the nearest ``top`` fraction that comes
+  from the task's own expert episodes (chance: that expert's share of the steps).
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ from founder_gym.vlm.train_mini import CaptionedClips
 
 LATE_FRACTION = 0.3  # the last 30% of an expert run's episodes (when no reward is recorded)
 MAX_CLIPS_PER_EPISODE = 4
+PROMPT_TOP = 0.01  # prompt precision counts the nearest 1% of step clips
 
 PARAPHRASES: dict[str, str] = {
     "cheetah-stand": "the robot balances upright on its back leg",
@@ -77,6 +82,21 @@ class ZeroShotResult:
     accuracy_paper: float
     accuracy_paraphrase: float
     per_task: dict[str, float]
+
+
+@dataclass
+class PromptPrecisionResult:
+    """Prompt -> dataset-clip retrieval of one domain (see the module doc)."""
+
+    domain: str
+    steps: int
+    top: int
+    per_task: dict[str, float]
+    chance: dict[str, float]
+
+    @property
+    def mean(self) -> float:
+        return float(np.mean(list(self.per_task.values()))) if self.per_task else float("nan")
 
 
 def retrieval(
@@ -212,3 +232,49 @@ def zero_shot(
     return ZeroShotResult(
         dataset.domain, total, correct_paper / total, correct_para / total, per_task_acc
     )
+
+
+def prompt_precision(
+    vlm: VideoLanguageModel,
+    dataset: OfflineDataset,
+    top: float = PROMPT_TOP,
+    aligner: torch.nn.Module | None = None,
+    holdout_every: int | None = None,
+) -> PromptPrecisionResult:
+    """For each task with expert episodes in ``dataset``, the share of the ``top`` fraction
+    of step clips nearest its paper prompt that come from its expert episodes (with
+    ``holdout_every``, the clips of the held-out episodes only: every ``holdout_every``-th).
+
+    Raises:
+        ValueError: ``top`` outside ``(0, 1]``, or no expert episodes in the dataset.
+    """
+    if not 0 < top <= 1:
+        raise ValueError(f"top must be in (0, 1], got {top}")
+    episodes = [
+        i
+        for i in range(len(dataset))
+        if holdout_every is None or i % holdout_every == holdout_every - 1
+    ]
+    labels: list[str] = []
+    chunks = []
+    for i in episodes:
+        source = dataset.source(i)
+        label = source["task"] if source.get("policy") == "expert" else ""
+        clips = vlm.embed_steps(np.asarray(dataset.images(i)))  # (N + 1, dim)
+        chunks.append(torch.nn.functional.normalize(clips.float(), dim=-1))
+        labels += [label] * len(clips)
+    tasks = [t for t in tasks_of_domain(dataset.domain) if t.name in set(labels)]
+    if not tasks:
+        raise ValueError(f"{dataset.root}: no expert episodes for prompt precision")
+    clips = torch.cat(chunks)  # (steps, dim)
+    truth = np.asarray(labels)
+    text = vlm.embed_text([t.prompt for t in tasks])
+    if aligner is not None:
+        with torch.no_grad():
+            text = aligner(text)
+    text = torch.nn.functional.normalize(text.float(), dim=-1)  # (tasks, dim)
+    k = max(1, int(top * len(clips)))
+    near = torch.topk(clips @ text.T, k, dim=0).indices.numpy()  # (k, tasks)
+    per_task = {t.name: float((truth[near[:, j]] == t.name).mean()) for j, t in enumerate(tasks)}
+    chance = {t.name: float((truth == t.name).mean()) for t in tasks}
+    return PromptPrecisionResult(dataset.domain, len(clips), k, per_task, chance)
