@@ -14,6 +14,7 @@ from founder_gym.data.recipes import Part
 from founder_gym.study.config import StudyConfig, default_tasks, study_preset
 from founder_gym.study.plan import Job, StudyLayout, check_plan, plan_study
 from founder_gym.study.results import update_readme
+from founder_gym.vlm.mini import mini_identity
 
 
 def test_a_cheetah_study_plans_every_method_task_and_seed(tmp_path):
@@ -149,6 +150,8 @@ def test_a_tiny_reach_study_runs_resumes_and_writes_its_results(tmp_path, capsys
     first = readme.read_text()
     assert first.index("<!-- study:reach -->") < first.index("## Layout")
     assert "| reach-top-left |" in first and "intro" in first
+    assert study["vlms"] == [mini_identity()]  # the shipped VLM made every agent
+    assert f"VLM `{mini_identity()}`" in first
     update_readme(readme, tmp_path / "results")
     assert readme.read_text() == first
     # between sessions: --report writes what is done and lists the rest as pending
@@ -186,6 +189,15 @@ def _restore_a_lost_study(args, root, out, data, capsys):
     assert study["restored"] == ["universal-seed0"]
     assert "learn universal seed0" in study["wall_seconds"]["jobs"]  # its committed time
     assert "FOUNDER (universal)" in json.loads((out / "comparison.json").read_text())["methods"]
+    # an agent made with another VLM than the study's is trained again, not restored
+    marker = out / "evals" / "universal-seed0" / "agent.json"
+    meta = json.loads(marker.read_text())
+    marker.write_text(json.dumps({**meta, "vlm": {**meta["vlm"], "identity": "mini-0000"}}))
+    shutil.rmtree(root)
+    capsys.readouterr()
+    assert main([*args, "--restore", "--report"]) == 0
+    said = capsys.readouterr().out
+    assert "restored 0 agents" in said and "made with VLM mini-0000" in said, said
     # another config or another dataset's content is refused, naming it
     assert main([*args, "--episodes", "3", "--restore", "--report"]) == 2
     assert "['episodes']" in capsys.readouterr().out

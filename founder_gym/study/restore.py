@@ -65,6 +65,23 @@ def agent_marker(folder: Path) -> str | None:
         return None
 
 
+def agent_vlm(folder: Path) -> str | None:
+    """The identity of the VLM that agent folder ``folder`` was made with (from its metadata
+    file; None for an agent without one, such as the random policy)."""
+    marker = agent_marker(folder)
+    if marker is None:
+        return None
+    vlm = json.loads((folder / marker).read_text()).get("vlm")
+    return vlm.get("identity") if isinstance(vlm, dict) else vlm
+
+
+def study_vlm(config: StudyConfig) -> str:
+    """The identity of the VLM the study's jobs use (``--model``, default the shipped one)."""
+    from founder_gym.vlm.mini import mini_identity
+
+    return mini_identity(config.vlm_weights)
+
+
 def _check_same_study(config: StudyConfig, committed: dict[str, Any], where: Path) -> None:
     as_json = json.loads(json.dumps(config.to_json()))  # tuples as the lists committed
     ours = {k: v for k, v in as_json.items() if k not in RUN_ONLY}
@@ -129,10 +146,11 @@ def restore_results(
     tables = results / "reward_eval"
     model_based = set(config.methods) if config.reward_eval else set()
     solo = _solo_agents(config, layout)
+    vlm = study_vlm(config)
     evals = results / "evals"
     for folder in sorted(evals.iterdir()) if evals.is_dir() else ():
         marker = agent_marker(folder)
-        why = _why_not(folder, marker, layout, solo, model_based, tables)
+        why = _why_not(folder, marker, layout, solo, model_based, tables, vlm)
         if why:
             summary.skipped[folder.name] = why
             continue
@@ -168,14 +186,19 @@ def _why_not(
     solo: set[str],
     model_based: set[str],
     tables: Path,
+    vlm: str,
 ) -> str | None:
-    """Why the committed agent ``folder`` is not restored (None: it is)."""
+    """Why the committed agent ``folder`` is not restored (None: it is); ``vlm`` is the
+    study's VLM identity."""
     if marker is None:
         return "no agent metadata committed (results written before they carried it)"
     if (layout.agents / folder.name).exists():
         return "already in the study folder"
     if folder.name in solo:
         return "its job trains shared stages alone: it runs again"
+    made_with = agent_vlm(folder)
+    if made_with not in (None, vlm):
+        return f"made with VLM {made_with}, the study's is {vlm}: it runs again"
     meta = json.loads((folder / marker).read_text())
     if marker == "agent.json" and meta.get("reward") in model_based and not meta.get("universal"):
         tasks = [p.name.split("-v0-seed")[0] for p in folder.glob("*-v0-seed*.json")]

@@ -30,7 +30,7 @@ from typing import Any
 from founder_gym.common.precision import cpu_model
 from founder_gym.study.config import StudyConfig
 from founder_gym.study.plan import StudyLayout, plan_study, video_prompts
-from founder_gym.study.restore import RESTORED_FILE, agent_marker
+from founder_gym.study.restore import RESTORED_FILE, agent_marker, agent_vlm
 from founder_gym.study.runner import JOBS_LOG, RunSummary
 
 README_BEGIN = "<!-- study:{domain} -->"
@@ -167,6 +167,7 @@ def write_results(
         "dataset": str(config.dataset_dir),
         "dataset_digest": _digest(config),
         "agents": [a.name for a in agents],
+        "vlms": _vlms(agents),
         "restored": [a.name for a in agents if (a / RESTORED_FILE).is_file()],
         "reward_eval": copied,
         "goals": goals,
@@ -240,11 +241,21 @@ def video_markdown(table: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def _vlms(agents: list[Path]) -> list[str]:
+    """The identities of the VLMs that ``agents`` were made with, sorted."""
+    return sorted({v for v in map(agent_vlm, agents) if v is not None})
+
+
 def readme_block(domain: str, results: Path) -> str:
     """The README block of ``domain``: its comparison table and where it came from."""
     study = json.loads((results / "study.json").read_text())
     table = (results / "comparison.md").read_text().strip()
     minutes = study["wall_seconds"]["total"] / 60
+    evals = results / "evals"
+    vlms = study.get("vlms")  # older records: read from the committed agents
+    if vlms is None:
+        vlms = _vlms(sorted(evals.iterdir()) if evals.is_dir() else [])
+    vlm = f", VLM {', '.join(f'`{v}`' for v in vlms)}" if vlms else ""
     commit = (study.get("commit") or "unknown")[:10]
     pending = study.get("incomplete", {}).get("pending", [])
     partial = (
@@ -256,8 +267,8 @@ def readme_block(domain: str, results: Path) -> str:
     lines = [
         README_BEGIN.format(domain=domain),
         f"**{domain}** (normalized score, mean +- std over seeds; `{results}/comparison.json`,"
-        f" made by `{study['command']}` at commit {commit}, {minutes:.0f} min of jobs on "
-        f"{study['cpu']}).{partial}",
+        f" made by `{study['command']}` at commit {commit}{vlm}, {minutes:.0f} min of jobs"
+        f" on {study['cpu']}).{partial}",
         "",
         table,
         README_END.format(domain=domain),

@@ -195,6 +195,15 @@ def load_mini_model(path: str | Path) -> tuple[MiniVLMModel, dict[str, str]]:
     return model.eval(), metadata
 
 
+def mini_identity(weights: str | Path | None = None) -> str:
+    """The identity (``mini-{weights hash}``) of the mini VLM with ``weights`` (default: the
+    shipped file), without loading it."""
+    path = Path(weights) if weights is not None else SHIPPED_WEIGHTS
+    if not path.is_file():
+        raise FileNotFoundError(f"no mini VLM weights at {path}")
+    return f"mini-{weights_hash([path])}"
+
+
 class MiniVLM(VideoLanguageModel):
     """The embedded VLM behind the :class:`VideoLanguageModel` interface.
 
@@ -217,7 +226,7 @@ class MiniVLM(VideoLanguageModel):
         self.model.to(self.device)
         self.dim = self.model.config.dim
         self.frames_per_clip = self.model.config.frames
-        self._identity = f"mini-{weights_hash([path])}"
+        self._identity = mini_identity(path)
         self._encoder, self._tokenizer = load_minilm(self.device)
 
     @property
