@@ -116,6 +116,8 @@ def test_cheetah_standing_on_either_end_is_told_by_its_feet():
     # level on both feet it is sometimes likened to a four-legged animal, on one end never
     levels = [caption_clip("cheetah", _cheetah(), rng) for _ in range(60)]
     assert any("four-legged animal" in t for t in levels), levels
+    # and named by its horizontal body, never with a stance's words
+    assert not any(re.search(r"\blegs\b|\bfeet\b|stand", t) for t in levels), levels
     assert not any("animal" in t for t in back_stand + handstand)
 
 

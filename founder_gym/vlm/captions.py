@@ -212,11 +212,13 @@ def _cheetah(s: np.ndarray, rng: np.random.Generator) -> str:
         posture = _pick(rng, ("upside down", "on its back", "flipped over"))
     else:
         # level on both feet it has the outline of a four-legged animal seen from the side
-        # (the likeness a watcher names, as the person of its stand on the back foot)
+        # (the likeness a watcher names, as the person of its stand on the back foot). Its
+        # words name the horizontal body, not a stance: "on both legs" or "on its feet" read
+        # as standing, the words of its stand on the back foot.
         posture = _pick(
             rng,
             (
-                "level on both legs",
+                "with its body horizontal",
                 "horizontal",
                 "on all fours like a four-legged animal",
                 "level, shaped like a four-legged animal",
