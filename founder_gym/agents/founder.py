@@ -167,9 +167,8 @@ class Founder:
         reground: bool = False,
     ) -> Founder:
         """Run the pretraining stages that are not done yet (resuming partial ones), after
-        installing the bundle ``pretrained`` (:mod:`~founder_gym.agents.pretrained`) if given.
-        With ``reground``, a bundle of another VLM gives its world model and distance only,
-        and the aligner and mapping are trained for this agent's VLM.
+        installing the bundle ``pretrained`` (:mod:`~founder_gym.agents.pretrained`) if given;
+        ``reground``: a bundle of another VLM, whose world model and distance only are used.
 
         Raises:
             DatasetError: a dataset of another domain or than the run's (or the bundle's kind).
@@ -187,7 +186,9 @@ class Founder:
             self.stage_steps = install_pretraining(pretrained, *args, reground=reground)
         config = self.config(data.image_size)
         self.run.mkdir(parents=True, exist_ok=True)
-        self._write_meta(data)
+        record_pretraining(
+            self.layout, data, self.domain, self.preset, self.vlm.identity, self.seed
+        )
         kind, shared = self.method.world_model, self.method.shared_stages
         pretrain_world_model(self.layout, data, config, self.progress, kind)
         pretrain_grounding(self.layout, data, self.vlm, config, self.progress, kind, shared)
@@ -431,12 +432,6 @@ class Founder:
         return (action[0] if single else action), state
 
     # -- persistence ----------------------------------------------------------------------
-    def _write_meta(self, data: OfflineDataset) -> None:
-        """``RUN/founder.json`` (see :func:`~founder_gym.agents.stages.record_pretraining`)."""
-        record_pretraining(
-            self.layout, data, self.domain, self.preset, self.vlm.identity, self.seed
-        )
-
     def save(self, path: str | Path) -> Path:
         """Save the current policy and every module it needs (safetensors + JSON; see
         :mod:`founder_gym.agents.founder_files`)."""
