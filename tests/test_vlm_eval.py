@@ -75,6 +75,7 @@ def test_eval_on_a_tiny_model(tmp_path):
         main(["vlm", "eval", str(root), "--model", str(path), "--clips", "32", "--per-task", "4"])
         == 0
     )
+    assert main(["vlm", "eval", str(root), "--model", str(path), "--top", "2"]) != 0
 
 
 def _prompt_precision(vlm, data):

@@ -178,6 +178,8 @@ def _eval(args: argparse.Namespace, console: Console) -> int:
             name, justify="left" if name in ("domain", "per task (paper prompts)") else "right"
         )
     top = PROMPT_TOP if args.top is None else args.top
+    if not 0 < top <= 1:
+        raise ValueError(f"--top must be in (0, 1], got {top}")
     near = Table(
         title=f"prompt precision: the nearest {top:.0%} of step clips ({split}) to each "
         "task's paper prompt that are its expert's"
