@@ -4,7 +4,11 @@
 # text projection on reach captions, and score it (zero-shot with the paper's prompts on
 # held-out episodes). Every step resumes or is skipped when done: rerun the script after an
 # interruption. The new VLM is written to $OUT_VLM (default runs/vlm/mini.safetensors);
-# copy it to founder_gym/vlm/weights/mini.safetensors once its scores are checked.
+# copy it to founder_gym/vlm/weights/mini.safetensors once its scores are checked: zero-shot
+# and prompt precision (both in the vlm eval output), then the demo on the cheetah bundle
+# regrounded in it (`Founder.pretrain(data, pretrained=BUNDLE, reground=True)` and
+# `founder-gym pretrain export`). A retrain with good zero-shot scores once grounded the
+# cheetah's stand prompt in still, level clips (results/issue15/README.md, 18th session).
 #
 #   bash experiments/rebuild_datasets.sh
 #   DOMAINS="cheetah walker" WORKERS=1 bash experiments/rebuild_datasets.sh  # some datasets only
