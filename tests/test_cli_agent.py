@@ -30,6 +30,8 @@ def test_learn_takes_a_prompt_or_universal(tmp_path, capsys):
     assert "not both" in capsys.readouterr().out
     assert main([*base, "--universal", "--from-universal"]) == 2
     assert "fine-tunes a prompt's policy" in capsys.readouterr().out
+    assert main([*base, "--universal", "--reground"]) == 2
+    assert "--reground applies to a bundle" in capsys.readouterr().out
 
 
 def test_ground_refuses_a_folder_that_is_no_run(tmp_path, capsys):

@@ -120,6 +120,8 @@ def _learn(args: argparse.Namespace, console: Console) -> int:
     from founder_gym.agents.stages import preset as stage_preset
     from founder_gym.agents.stages import with_stage_steps
 
+    if args.reground and not args.pretrained:
+        raise ValueError("--reground applies to a bundle: give it with --pretrained BUNDLE")
     prompt = prompt_of(args)
     if (prompt is None) != bool(args.universal):
         raise ValueError(
