@@ -9,6 +9,8 @@ from pathlib import Path
 from rich.console import Console
 from rich.table import Table
 
+from founder_gym.experts.config import ALGORITHMS
+
 DEFAULT_RUNS = Path("runs") / "experts"
 
 
@@ -17,10 +19,16 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("expert", help="train, evaluate and export the privileged experts")
     esub = p.add_subparsers(dest="expert_command", required=True)
 
-    q = esub.add_parser("train", help="train a task's SAC expert on the state (no rendering)")
+    q = esub.add_parser("train", help="train a task's SAC or CrossQ expert on the state (no rendering)")
     q.add_argument("task", help="e.g. walker-run")
     q.add_argument("--steps", type=int, help="env steps (default: the task's budget)")
-    q.add_argument("--algo", default="sac", choices=("sac",), help="training algorithm")
+    q.add_argument(
+        "--algo",
+        default="sac",
+        choices=ALGORITHMS,
+        help="training algorithm: sac, or crossq (no target critics, batch-renormalised "
+        "critics; its settings in experts.config.ALGORITHM_DEFAULTS); fixed for a run",
+    )
     q.add_argument("--preset", default="small", help="tiny, small or paper")
     q.add_argument("--run", help=f"run directory (default: {DEFAULT_RUNS}/TASK); resumed")
     q.add_argument("--seed", type=int, default=0)

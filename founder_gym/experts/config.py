@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 from founder_gym.common.presets import choose
 
-ALGORITHMS = ("sac",)
+ALGORITHMS = ("sac", "crossq")
 
 
 def _number_above(value: object, low: float, strict: bool) -> bool:
@@ -27,7 +27,9 @@ class ExpertConfig:
     """Soft actor-critic on the privileged state.
 
     Attributes:
-        algorithm: ``"sac"``.
+        algorithm: ``"sac"`` (:mod:`.sac`) or ``"crossq"`` (:mod:`.crossq`: no target
+            critics, batch-renormalised critics; :data:`ALGORITHM_DEFAULTS` holds its
+            paper's settings).
         steps: env (agent) steps of the run.
         hidden: hidden layer sizes of the actor and of each critic.
         critics: critics in the ensemble (the target is their minimum).
@@ -105,6 +107,13 @@ class ExpertConfig:
     train_move_speed: float | None = None
     train_low_foot: str | None = None
     train_stand_power: float | None = None
+    critic_hidden: tuple[int, ...] | None = None
+    policy_delay: int = 1
+    adam_beta1: float = 0.9
+    renorm_rate: float = 0.01
+    renorm_r_max: float = 3.0
+    renorm_d_max: float = 5.0
+    renorm_warmup: int = 100_000
 
     def __post_init__(self) -> None:
         cut = self.train_episode_steps
@@ -112,7 +121,14 @@ class ExpertConfig:
             raise ValueError(f"train_episode_steps must be a positive int or None, got {cut!r}")
         if self.algorithm not in ALGORITHMS:
             raise ValueError(f"unknown expert algorithm {self.algorithm!r}; known: {ALGORITHMS}")
-        for name in ("steps", "batch_size", "critics", "checkpoint_every", "torch_threads"):
+        for name in (
+            "steps",
+            "batch_size",
+            "critics",
+            "checkpoint_every",
+            "torch_threads",
+            "policy_delay",
+        ):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f"{name} must be a positive int, got {value!r}")
@@ -149,6 +165,25 @@ class ExpertConfig:
             )
         if not self.hidden or any(n < 1 for n in self.hidden):
             raise ValueError(f"hidden must be positive layer sizes, got {self.hidden}")
+        if self.critic_hidden is not None and (
+            not self.critic_hidden or any(n < 1 for n in self.critic_hidden)
+        ):
+            raise ValueError(
+                f"critic_hidden must be positive layer sizes or None, got {self.critic_hidden}"
+            )
+        if not (
+            0.0 <= self.adam_beta1 < 1.0
+            and 0.0 < self.renorm_rate <= 1.0
+            and self.renorm_r_max >= 1.0
+            and self.renorm_d_max >= 0.0
+            and self.renorm_warmup >= 0
+        ):
+            raise ValueError(
+                f"adam_beta1 must be in [0, 1), renorm_rate in (0, 1], renorm_r_max >= 1, "
+                f"renorm_d_max >= 0 and renorm_warmup >= 0, got {self.adam_beta1}, "
+                f"{self.renorm_rate}, {self.renorm_r_max}, {self.renorm_d_max}, "
+                f"{self.renorm_warmup}"
+            )
         if not all(0.0 < f <= 1.0 for f in self.snapshots) or list(self.snapshots) != sorted(
             set(self.snapshots)
         ):
@@ -191,6 +226,22 @@ PRESETS: dict[str, ExpertConfig] = {
     "small": ExpertConfig(),
     # The usual large-scale SAC on DMC (a GPU).
     "paper": ExpertConfig(steps=1_000_000, hidden=(1024, 1024), batch_size=1024),
+}
+
+# Settings an algorithm brings with it (``task_config(..., algorithm=...)``), under the
+# task's and the caller's own. CrossQ's are its paper's (Bhatt et al. 2024: learning rate
+# 1e-3, Adam beta1 0.5, an actor step every 3 critic steps), except the critic width: 2048
+# units there, 1024 here, for one CPU core.
+ALGORITHM_DEFAULTS: dict[str, dict[str, object]] = {
+    "sac": {},
+    "crossq": {
+        "actor_lr": 1e-3,
+        "critic_lr": 1e-3,
+        "alpha_lr": 1e-3,
+        "adam_beta1": 0.5,
+        "policy_delay": 3,
+        "critic_hidden": (256, 256),
+    },
 }
 
 # Env steps (500 per episode, action repeat 2) each shipped RL expert was trained for.
@@ -304,7 +355,8 @@ TASK_INIT: dict[str, str] = {
 def task_config(task: str, name: str = "small", **overrides: object) -> ExpertConfig:
     """Preset ``name`` with, for the ``small`` preset (the shipped experts'), the task's step
     budget, early-stop score, training-episode cut, tilt curriculum and shaped training
-    rewards where it has them."""
+    rewards where it has them; an ``algorithm`` override brings its
+    :data:`ALGORITHM_DEFAULTS` (under the task's settings and the other overrides)."""
     given = (
         {
             "steps": TASK_STEPS.get(task),
@@ -318,7 +370,11 @@ def task_config(task: str, name: str = "small", **overrides: object) -> ExpertCo
         if name == "small"
         else {}
     )
-    return preset(name, **{**given, **{k: v for k, v in overrides.items() if v is not None}})
+    algorithm = overrides.get("algorithm") or "sac"
+    if algorithm not in ALGORITHM_DEFAULTS:
+        raise ValueError(f"unknown expert algorithm {algorithm!r}; known: {ALGORITHMS}")
+    chosen = {k: v for k, v in overrides.items() if v is not None}
+    return preset(name, **{**ALGORITHM_DEFAULTS[algorithm], **given, **chosen})
 
 
 def preset(name: str, **overrides: object) -> ExpertConfig:

@@ -1,10 +1,11 @@
-"""A resumable expert training run: soft actor-critic on the privileged state, physics
-only (the env is made with ``pixels=False`` where it has a renderer).
+"""A resumable expert training run: soft actor-critic (or CrossQ, ``ExpertConfig.algorithm``)
+on the privileged state, physics only (the env is made with ``pixels=False`` where it has a
+renderer).
 
 A run directory ``RUN`` holds::
 
     RUN/config.json                    task, seed and ExpertConfig
-    RUN/checkpoint/sac.safetensors     every network and log_alpha
+    RUN/checkpoint/sac.safetensors     every network and log_alpha (CrossQ's too)
     RUN/checkpoint/optimizer.pt        the three Adam states (weights_only loadable)
     RUN/checkpoint/state.json          step, episodes, RNG states, recent returns
     RUN/replay/{start}.safetensors     the replay buffer in chunks (see .replay)
@@ -36,6 +37,7 @@ from tqdm import tqdm
 from founder_gym.common.checkpoint_io import load_weights, read_weights
 from founder_gym.common.errors import CheckpointError
 from founder_gym.experts.config import ExpertConfig
+from founder_gym.experts.crossq import CrossQ
 from founder_gym.experts.curriculum import max_tilt, tilted_orientation
 from founder_gym.experts.evaluate import PIXEL_FREE, evaluate_expert
 from founder_gym.experts.replay import ReplayBuffer
@@ -49,6 +51,8 @@ SNAPSHOT_DIR = "snapshots"
 SUMMARY_FILE = "summary.json"
 LOG_EVERY = 1_000
 RECENT_EPISODES = 10
+# The learner of each ExpertConfig.algorithm: the same actor, update and checkpoint interface.
+LEARNERS: dict[str, type[SAC] | type[CrossQ]] = {"sac": SAC, "crossq": CrossQ}
 # Config fields a run may change when it is resumed: how long it trains, how its training
 # episodes are cut and how long its reset curriculum lasts (the buffer and the networks stay
 # valid for each: they only change which episodes come next).
@@ -153,7 +157,8 @@ def train_expert(
     progress: bool = True,
     init_from: str | Path | None = None,
 ) -> TrainReport:
-    """Train (or continue) the SAC expert of ``task`` in ``run`` up to ``config.steps``.
+    """Train (or continue) the expert of ``task`` in ``run`` up to ``config.steps``, with
+    ``config.algorithm``'s learner (:data:`LEARNERS`).
 
     ``init_from``: an expert file (``.safetensors``, as :func:`.store.save_actor` writes) of
     the same state and action sizes and hidden layers, for example another task's expert of
@@ -192,7 +197,7 @@ def train_expert(
     state_dim = env.observation_space["state"].shape[0]
     action_dim = env.action_space.shape[0]
     torch.manual_seed(seed)
-    sac = SAC(state_dim, action_dim, config)
+    sac = LEARNERS[config.algorithm](state_dim, action_dim, config)
     buffer = ReplayBuffer(config.steps, state_dim, action_dim)
     rng = np.random.default_rng(seed)
     saved = _read_checkpoint(run, sac)
