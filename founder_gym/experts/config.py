@@ -231,7 +231,10 @@ PRESETS: dict[str, ExpertConfig] = {
 # Settings an algorithm brings with it (``task_config(..., algorithm=...)``), under the
 # task's and the caller's own. CrossQ's are its paper's (Bhatt et al. 2024: learning rate
 # 1e-3, Adam beta1 0.5, an actor step every 3 critic steps), except the critic width: 2048
-# units there, 1024 here, for one CPU core.
+# units there, 256 here. On one core of the 2-core AMD EPYC, beside two one-thread training
+# runs, an update (batch 256, the stickman's sizes) took 34 ms at 256 units, 86 ms at 512 and
+# 313 ms at 1024, against SAC's 29 ms (benchmarks/expert_updates.py,
+# results/issue15/expert_updates_session19.txt).
 ALGORITHM_DEFAULTS: dict[str, dict[str, object]] = {
     "sac": {},
     "crossq": {
