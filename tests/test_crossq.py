@@ -96,3 +96,12 @@ def test_crossq_config_errors_name_the_value(field, value, message):
 def test_an_unknown_algorithm_is_refused_by_name():
     with pytest.raises(ValueError, match="unknown expert algorithm 'td3'"):
         task_config("reach-center", "tiny", algorithm="td3")
+
+
+def test_a_task_brings_its_learner_and_an_override_or_another_preset_wins():
+    stand = task_config("stickman-stand")  # the shipped stand expert's settings
+    assert (stand.algorithm, stand.policy_delay, stand.train_stand_power) == ("crossq", 3, 3.0)
+    assert task_config("stickman-run").algorithm == "sac"
+    assert task_config("stickman-stand", "tiny").algorithm == "sac"
+    sac = task_config("stickman-stand", algorithm="sac")
+    assert (sac.algorithm, sac.policy_delay, sac.adam_beta1) == ("sac", 1, 0.9)

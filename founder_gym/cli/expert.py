@@ -19,15 +19,17 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("expert", help="train, evaluate and export the privileged experts")
     esub = p.add_subparsers(dest="expert_command", required=True)
 
-    q = esub.add_parser("train", help="train a task's SAC or CrossQ expert on the state (no rendering)")
+    q = esub.add_parser(
+        "train", help="train a task's SAC or CrossQ expert on the state (no rendering)"
+    )
     q.add_argument("task", help="e.g. walker-run")
     q.add_argument("--steps", type=int, help="env steps (default: the task's budget)")
     q.add_argument(
         "--algo",
-        default="sac",
         choices=ALGORITHMS,
         help="training algorithm: sac, or crossq (no target critics, batch-renormalised "
-        "critics; its settings in experts.config.ALGORITHM_DEFAULTS); fixed for a run",
+        "critics; its settings in experts.config.ALGORITHM_DEFAULTS) (default: the task's, "
+        "experts.config.TASK_ALGORITHM, else sac); fixed for a run",
     )
     q.add_argument("--preset", default="small", help="tiny, small or paper")
     q.add_argument("--run", help=f"run directory (default: {DEFAULT_RUNS}/TASK); resumed")

@@ -296,7 +296,7 @@ TASK_STOP: dict[str, float] = {
     "quadruped-stand": 0.9,
     "quadruped-walk": 0.9,
     "quadruped-run": 0.7,
-    "stickman-stand": 0.7,
+    "stickman-stand": 0.9,  # the bow scored 0.72: a stop at 0.7 ended runs in it
     "stickman-walk": 0.5,
     "stickman-run": 0.5,
 }
@@ -332,8 +332,14 @@ TASK_TRAIN_MOVE_SPEED: dict[str, float] = {"quadruped-run": 3.0}
 TASK_TRAIN_LOW_FOOT: dict[str, str] = {"cheetah-stand": "bfoot"}
 
 # Shaped training reward (ExpertConfig.train_stand_power) per task: the power the stickman's
-# stand term is raised to in training episodes. None yet: see results/issue15.
-TASK_TRAIN_STAND_POWER: dict[str, float] = {}
+# stand term is raised to in training episodes. SAC kept its bow (stand) and its lean
+# (run) under this shaping; CrossQ under it stood upright (results/issue15).
+TASK_TRAIN_STAND_POWER: dict[str, float] = {"stickman-stand": 3.0}
+
+# The learner (ExpertConfig.algorithm) each shipped expert was trained with, where not SAC.
+# stickman-stand: CrossQ from scratch stood upright, normalized 0.99, in 75k steps; SAC's
+# best in 275k was a bow at 0.72 (results/issue15).
+TASK_ALGORITHM: dict[str, str] = {"stickman-stand": "crossq"}
 
 TASK_TRAIN_EPISODE: dict[str, int] = {
     "quadruped-stand": 150,
@@ -358,8 +364,9 @@ TASK_INIT: dict[str, str] = {
 def task_config(task: str, name: str = "small", **overrides: object) -> ExpertConfig:
     """Preset ``name`` with, for the ``small`` preset (the shipped experts'), the task's step
     budget, early-stop score, training-episode cut, tilt curriculum and shaped training
-    rewards where it has them; an ``algorithm`` override brings its
-    :data:`ALGORITHM_DEFAULTS` (under the task's settings and the other overrides)."""
+    rewards where it has them, and its learner (:data:`TASK_ALGORITHM`, else SAC). The
+    algorithm (the task's or an ``algorithm`` override) brings its
+    :data:`ALGORITHM_DEFAULTS`, under the task's settings and the other overrides."""
     given = (
         {
             "steps": TASK_STEPS.get(task),
@@ -373,10 +380,13 @@ def task_config(task: str, name: str = "small", **overrides: object) -> ExpertCo
         if name == "small"
         else {}
     )
-    algorithm = overrides.get("algorithm") or "sac"
+    algorithm = overrides.get("algorithm") or (
+        TASK_ALGORITHM.get(task, "sac") if name == "small" else "sac"
+    )
     if algorithm not in ALGORITHM_DEFAULTS:
         raise ValueError(f"unknown expert algorithm {algorithm!r}; known: {ALGORITHMS}")
     chosen = {k: v for k, v in overrides.items() if v is not None}
+    given["algorithm"] = algorithm
     return preset(name, **{**ALGORITHM_DEFAULTS[algorithm], **given, **chosen})
 
 
