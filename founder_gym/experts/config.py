@@ -297,7 +297,7 @@ TASK_STOP: dict[str, float] = {
     "quadruped-walk": 0.9,
     "quadruped-run": 0.7,
     "stickman-stand": 0.9,  # the bow scored 0.72: a stop at 0.7 ended runs in it
-    "stickman-walk": 0.5,
+    "stickman-walk": 0.9,  # CrossQ's upright walk: 0.95, 0.98 at 50k, 75k
     "stickman-run": 0.5,
 }
 
@@ -321,8 +321,9 @@ TASK_TILT_CURRICULUM: dict[str, float] = {
 # that training episodes are scored at in place of the task's own. quadruped-run at its
 # own 5 m/s had settled at 1.1 m/s (0.62 normalized, no faster than the walk expert); at a
 # 3 m/s target (a steeper speed term) it went from 0.55 to 0.75 in 125k steps, at 2.25 m/s.
-# stickman-run at 4 m/s stayed at 0.31 (results/issue15).
-TASK_TRAIN_MOVE_SPEED: dict[str, float] = {"quadruped-run": 3.0}
+# stickman-run at 4 m/s stayed at 0.31 under SAC; CrossQ with it (and the stand power
+# below) reached 0.38 upright in 300k steps from scratch (results/issue15).
+TASK_TRAIN_MOVE_SPEED: dict[str, float] = {"quadruped-run": 3.0, "stickman-run": 4.0}
 
 # Shaped training reward (ExpertConfig.train_low_foot) per task: the foot cheetah stand's
 # training episodes must stand on. The task's reward takes either foot, and SAC found the
@@ -334,12 +335,20 @@ TASK_TRAIN_LOW_FOOT: dict[str, str] = {"cheetah-stand": "bfoot"}
 # Shaped training reward (ExpertConfig.train_stand_power) per task: the power the stickman's
 # stand term is raised to in training episodes. SAC kept its bow (stand) and its lean
 # (run) under this shaping; CrossQ under it stood upright (results/issue15).
-TASK_TRAIN_STAND_POWER: dict[str, float] = {"stickman-stand": 3.0}
+TASK_TRAIN_STAND_POWER: dict[str, float] = {
+    "stickman-stand": 3.0,
+    "stickman-walk": 3.0,
+    "stickman-run": 3.0,
+}
 
 # The learner (ExpertConfig.algorithm) each shipped expert was trained with, where not SAC.
-# stickman-stand: CrossQ from scratch stood upright, normalized 0.99, in 75k steps; SAC's
-# best in 275k was a bow at 0.72 (results/issue15).
-TASK_ALGORITHM: dict[str, str] = {"stickman-stand": "crossq"}
+# The stickman's three: CrossQ stood (0.99 in 75k steps from scratch) and ran (0.38 at
+# 300k) upright, where SAC's best were a bow (0.72 in 275k) and a 46-degree lean (0.31).
+TASK_ALGORITHM: dict[str, str] = {
+    "stickman-stand": "crossq",
+    "stickman-walk": "crossq",
+    "stickman-run": "crossq",
+}
 
 TASK_TRAIN_EPISODE: dict[str, int] = {
     "quadruped-stand": 150,
@@ -350,11 +359,11 @@ TASK_TRAIN_EPISODE: dict[str, int] = {
 
 # Curriculum: the shipped expert whose actor starts a task's run (ExpertConfig's
 # init_critic_updates) when the task has no shipped expert of its own yet (a task's own
-# shipped, partial expert starts its next run: runs/ does not outlive a session). Stickman's
-# walk already moves its legs forward upright; from scratch, stickman-run reached only 0.25
-# normalized in 225k steps (results/issue15).
+# shipped, partial expert starts its next run: runs/ does not outlive a session). The
+# stickman's run was trained from scratch (`--init-from none`) and its walk started from
+# the upright runner (its 225k snapshot): 0.95 normalized within 50k steps (results/issue15).
 TASK_INIT: dict[str, str] = {
-    "stickman-run": "stickman-walk",
+    "stickman-walk": "stickman-run",
     # the stand run's actor keeps the torso up from the tilts of its curriculum
     "quadruped-walk": "quadruped-stand",
     "quadruped-run": "quadruped-stand",
