@@ -101,7 +101,8 @@ def test_an_unknown_algorithm_is_refused_by_name():
 def test_a_task_brings_its_learner_and_an_override_or_another_preset_wins():
     stand = task_config("stickman-stand")  # the shipped stand expert's settings
     assert (stand.algorithm, stand.policy_delay, stand.train_stand_power) == ("crossq", 3, 3.0)
-    assert task_config("stickman-run").algorithm == "sac"
+    assert task_config("walker-run").algorithm == "sac"
+    assert task_config("stickman-run").algorithm == "crossq"
     assert task_config("stickman-stand", "tiny").algorithm == "sac"
     sac = task_config("stickman-stand", algorithm="sac")
     assert (sac.algorithm, sac.policy_delay, sac.adam_beta1) == ("sac", 1, 0.9)
