@@ -27,7 +27,7 @@ from torch import nn
 from torch.nn import functional as F
 
 from founder_gym.experts.config import ExpertConfig
-from founder_gym.experts.sac import Actor, Batch
+from founder_gym.experts.sac import SAC, Actor, Batch
 
 
 class BatchRenorm(nn.Module):
@@ -172,25 +172,11 @@ class CrossQ(nn.Module):
         return stats
 
     def _actor_and_alpha_step(self, state: torch.Tensor, alpha: torch.Tensor) -> dict[str, float]:
-        """One step of the actor on ``state`` (B, D), against the critics' running
-        statistics, and of the temperature."""
-        action, logp = self.actor.sample(state)
+        """SAC's step of the actor on ``state`` (B, D) and of the temperature
+        (:meth:`.sac.SAC._actor_and_alpha_step`: the same attributes), against the critics'
+        running statistics (evaluation mode)."""
         self.critic.eval()
-        self.critic.requires_grad_(False)
-        q_pi = self.critic(state, action).min(0).values
-        self.critic.requires_grad_(True)
-        self.critic.train()
-        actor_loss = (alpha * logp - q_pi).mean()
-        self.actor_opt.zero_grad(set_to_none=True)
-        actor_loss.backward()
-        self.actor_opt.step()
-
-        alpha_loss = -(self.log_alpha * (logp.detach() + self.target_entropy)).mean()
-        self.alpha_opt.zero_grad(set_to_none=True)
-        alpha_loss.backward()
-        self.alpha_opt.step()
-        return {
-            "actor_loss": float(actor_loss.detach()),
-            "alpha": float(alpha),
-            "entropy": float(-logp.detach().mean()),
-        }
+        try:
+            return SAC._actor_and_alpha_step(self, state, alpha)  # type: ignore[arg-type]
+        finally:
+            self.critic.train()
