@@ -342,8 +342,8 @@ TASK_TRAIN_STAND_POWER: dict[str, float] = {
 }
 
 # The learner (ExpertConfig.algorithm) each shipped expert was trained with, where not SAC.
-# The stickman's three: CrossQ stood (0.99 in 75k steps from scratch) and ran (0.38 at
-# 300k) upright, where SAC's best were a bow (0.72 in 275k) and a 46-degree lean (0.31).
+# The stickman's three: CrossQ stood (0.99 in 75k steps from scratch) and ran (0.43 at
+# 500k) upright, where SAC's best were a bow (0.72 in 275k) and a 46-degree lean (0.31).
 TASK_ALGORITHM: dict[str, str] = {
     "stickman-stand": "crossq",
     "stickman-walk": "crossq",
