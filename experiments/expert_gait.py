@@ -9,9 +9,11 @@ speed, are told apart. Used for issue 15's stickman and quadruped experts:
     python experiments/expert_gait.py quadruped-run --expert RUN/snapshots/FILE.safetensors
     python experiments/expert_gait.py stickman-stand --stage middle --episodes 5 --json OUT
 
-Height is the torso's centre above the floor (walker, stickman; the quadruped reports none),
-upright the cosine of the torso's tilt from vertical (1 upright), speed the forward velocity
-in m/s the task's reward reads.
+Height is the torso's centre above the floor (walker, stickman; the quadruped and the
+cheetah report none), upright the cosine of the torso's tilt from vertical (1 upright; for
+the cheetah, whose stand is on one end, the share of steps on its back foot with the front
+foot high, by the captions' thresholds), speed the forward velocity in m/s the task's
+reward reads.
 """
 
 from __future__ import annotations
@@ -26,12 +28,17 @@ import numpy as np
 import founder_gym.registry  # noqa: F401  (registers the ids)
 from founder_gym.experts.load import load_expert
 from founder_gym.tasks import get_task, normalized_score
+from founder_gym.vlm.captions import cheetah_stands
 
-DOMAINS = ("walker", "stickman", "quadruped")
+DOMAINS = ("cheetah", "walker", "stickman", "quadruped")
 
 
 def _measure(physics, domain: str) -> tuple[float, float, float]:
     """(height or nan, upright, forward speed) of one physics state."""
+    if domain == "cheetah":
+        feet = physics.named.data.xpos[["bfoot", "ffoot"], "z"]
+        on_back, _ = cheetah_stands(np.asarray(feet))
+        return float("nan"), float(on_back), float(physics.speed())
     if domain == "quadruped":
         return float("nan"), float(physics.torso_upright()), float(physics.torso_velocity()[0])
     return (

@@ -466,6 +466,34 @@ def test_a_shaped_low_foot_scores_only_the_stand_on_that_foot(tmp_path):
     assert saved["train_low_foot"] == "bfoot"
 
 
+def test_a_shaped_still_speed_pays_a_stand_in_place_more_than_a_moving_one():
+    from founder_gym.experts.train import make_state_env
+
+    env = make_state_env("cheetah-stand", seed=0)
+    env.reset(seed=0)
+    physics, task = env.unwrapped.physics, env.unwrapped._dmc.task
+
+    def stand_at(speed: float) -> float:  # on the back foot, moving forward at speed m/s
+        with physics.reset_context():
+            physics.named.data.qpos["rooty"] = -np.pi / 2
+            physics.named.data.qpos["rootz"] = 0.02
+            physics.named.data.qvel["rootx"] = speed
+        return float(task.get_reward(physics))
+
+    assert stand_at(0.0) == pytest.approx(stand_at(1.5))  # the task's reward: any speed
+    env.unwrapped.set_still_speed(0.2)
+    assert stand_at(0.0) == pytest.approx(1.0)
+    assert stand_at(0.1) == pytest.approx(1.0)
+    assert 0.5 <= stand_at(1.5) < 0.6  # the moving share, and little of the stillness term
+    assert make_state_env("cheetah-stand").unwrapped._dmc.task.still_speed is None  # per env
+    with pytest.raises(ValueError, match="cheetah-run has no still speed"):
+        make_state_env("cheetah-run").unwrapped.set_still_speed(0.2)
+    with pytest.raises(ValueError, match="still speed must be a positive"):
+        env.unwrapped.set_still_speed(0.0)
+    with pytest.raises(ValueError, match="train_still_speed must be"):
+        ExpertConfig(train_still_speed=-1.0)
+
+
 def test_a_shaped_stand_power_pays_a_hunched_stickman_less_and_only_the_stickman(tmp_path):
     from founder_gym.experts.train import make_state_env
 

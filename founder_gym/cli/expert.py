@@ -64,6 +64,13 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         "a run",
     )
     q.add_argument(
+        "--train-still-speed",
+        type=float,
+        help="score cheetah stand's training episodes higher the more they stay within this "
+        "forward speed (m/s): a stand in place; evaluations keep the task's own reward "
+        "(default: the task's setting, experts.config.TASK_TRAIN_STILL_SPEED); fixed for a run",
+    )
+    q.add_argument(
         "--stop-at",
         type=float,
         help="stop once two consecutive checkpoint evaluations reach this normalized score "
@@ -141,6 +148,7 @@ def _train(args: argparse.Namespace, console: Console) -> int:
             tilt_curriculum=args.tilt_curriculum,
             train_move_speed=args.train_move_speed,
             train_low_foot=args.train_low_foot,
+            train_still_speed=args.train_still_speed,
             train_stand_power=args.train_stand_power,
             stop_at=args.stop_at,
         )

@@ -135,6 +135,26 @@ class DMCEnv(PromptEnv):
             raise ValueError(f"low foot must be one of {CHEETAH_FEET}, got {foot!r}")
         task.low_foot = foot
 
+    def set_still_speed(self, speed: float) -> None:
+        """Pay cheetah stand more the closer its forward speed stays within ``speed`` m/s of
+        standing still (:class:`~founder_gym.envs.dmc_tasks.CheetahStand`): a shaped
+        training reward for the privileged experts (``ExpertConfig.train_still_speed``),
+        whose stand should stay in place as a standing human does; the task's own reward
+        (any speed) is unchanged elsewhere.
+
+        Raises:
+            ValueError: a task other than cheetah stand, or a speed that is not a positive
+                number.
+        """
+        from founder_gym.envs.dmc_tasks import CheetahStand
+
+        task = self._dmc.task
+        if not isinstance(task, CheetahStand):
+            raise ValueError(f"{self.task_spec.name} has no still speed to set (cheetah stand has)")
+        if isinstance(speed, bool) or not isinstance(speed, (int, float)) or not speed > 0:
+            raise ValueError(f"still speed must be a positive number of m/s, got {speed!r}")
+        task.still_speed = float(speed)
+
     def set_target_speed(self, speed: float) -> None:
         """Change the target speed of this env's locomotion reward to ``speed`` m/s: ``v`` of
         ``tol(forward_velocity, [v, inf), margin v/2)`` for the walker's and the stickman's

@@ -30,6 +30,11 @@ SPIN_SPEED = 5.0
 CHEETAH_STAND_HIGH_FOOT = 1.0
 CHEETAH_STAND_LOW_FOOT = 0.15
 CHEETAH_FEET = ("bfoot", "ffoot")
+# Shaped training reward of a still stand (CheetahStand.still_speed): beyond the bound the
+# stillness term falls off over this margin (m/s; gaussian, 0.1 at the margin), and a
+# stand at any speed keeps this share of its reward.
+CHEETAH_STILL_MARGIN = 1.0
+CHEETAH_MOVING_SHARE = 0.5
 
 
 def _spin(angular_momentum_y: float) -> float:
@@ -49,9 +54,14 @@ class CheetahStand(cheetah.Cheetah):
     foot (nose up, like a human) and a handstand on the front foot score alike. ``low_foot``
     (``bfoot`` or ``ffoot``; :meth:`DMCEnv.set_low_foot`) makes it that foot's stand only:
     a shaped training reward for the experts, whose stand should show what the prompt says.
+    ``still_speed`` (m/s; :meth:`DMCEnv.set_still_speed`) pays a stand that stays in place
+    more: the reward is multiplied by ``s + (1 - s) * tol(v_x, [-still_speed, still_speed],
+    margin CHEETAH_STILL_MARGIN)`` with ``s = CHEETAH_MOVING_SHARE`` (a shaped training
+    reward too; the task's own reward does not read the speed).
     """
 
     low_foot: str | None = None
+    still_speed: float | None = None
 
     def get_reward(self, physics: cheetah.Physics) -> float:
         feet_z = physics.named.data.xpos[["bfoot", "ffoot"], "z"]
@@ -70,7 +80,14 @@ class CheetahStand(cheetah.Cheetah):
             bounds=(-float("inf"), CHEETAH_STAND_LOW_FOOT),
             margin=1.5 * CHEETAH_STAND_LOW_FOOT,
         )
-        return float(high * low)
+        if self.still_speed is None:
+            return float(high * low)
+        still = rewards.tolerance(
+            physics.speed(),
+            bounds=(-self.still_speed, self.still_speed),
+            margin=CHEETAH_STILL_MARGIN,
+        )
+        return float(high * low * (CHEETAH_MOVING_SHARE + (1 - CHEETAH_MOVING_SHARE) * still))
 
 
 class CheetahFlip(cheetah.Cheetah):

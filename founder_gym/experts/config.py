@@ -69,6 +69,9 @@ class ExpertConfig:
         train_low_foot: with a value (``bfoot`` or ``ffoot``), cheetah stand's training
             episodes are scored as a stand on that foot only (``DMCEnv.set_low_foot``; the
             task's own reward takes either foot). Evaluations use the task's own reward.
+        train_still_speed: with a value (m/s), cheetah stand's training episodes pay a
+            stand that stays within this forward speed more (``DMCEnv.set_still_speed``;
+            the task's own reward takes any speed). Evaluations use the task's own reward.
         train_stand_power: with a value, the stickman's training episodes are scored with
             the stand term of its reward raised to this power (``DMCEnv.set_stand_power``):
             a shaped reward that pays an upright gait more than a hunched one at the same
@@ -106,6 +109,7 @@ class ExpertConfig:
     init_alpha_warm: float = 1e-3
     train_move_speed: float | None = None
     train_low_foot: str | None = None
+    train_still_speed: float | None = None
     train_stand_power: float | None = None
     critic_hidden: tuple[int, ...] | None = None
     policy_delay: int = 1
@@ -151,6 +155,7 @@ class ExpertConfig:
             ("train_move_speed", self.train_move_speed, 0.0, "a positive number"),
             ("stop_at", self.stop_at, 0.0, "a positive normalized score"),
             ("train_stand_power", self.train_stand_power, 1.0, "a number >= 1"),
+            ("train_still_speed", self.train_still_speed, 0.0, "a positive number"),
         ):
             if value is not None and not _number_above(value, low, strict=low == 0.0):
                 raise ValueError(f"{name} must be {what} or None, got {value!r}")
@@ -332,6 +337,12 @@ TASK_TRAIN_MOVE_SPEED: dict[str, float] = {"quadruped-run": 3.0, "stickman-run":
 # what the prompt says (results/issue19: the stand goal Q(e_g) decodes to a tipped body).
 TASK_TRAIN_LOW_FOOT: dict[str, str] = {"cheetah-stand": "bfoot"}
 
+# Shaped training reward (ExpertConfig.train_still_speed) per task: the forward speed
+# (m/s) within which cheetah stand's training episodes count as staying in place. None
+# yet: the shipped stand expert was trained without it (it hops forward on its back foot
+# at a median 1.2 m/s in the dataset, results/issue15).
+TASK_TRAIN_STILL_SPEED: dict[str, float] = {}
+
 # Shaped training reward (ExpertConfig.train_stand_power) per task: the power the stickman's
 # stand term is raised to in training episodes. SAC kept its bow (stand) and its lean
 # (run) under this shaping; CrossQ under it stood upright (results/issue15).
@@ -384,6 +395,7 @@ def task_config(task: str, name: str = "small", **overrides: object) -> ExpertCo
             "tilt_curriculum": TASK_TILT_CURRICULUM.get(task),
             "train_move_speed": TASK_TRAIN_MOVE_SPEED.get(task),
             "train_low_foot": TASK_TRAIN_LOW_FOOT.get(task),
+            "train_still_speed": TASK_TRAIN_STILL_SPEED.get(task),
             "train_stand_power": TASK_TRAIN_STAND_POWER.get(task),
         }
         if name == "small"

@@ -192,6 +192,8 @@ def train_expert(
         env.unwrapped.set_target_speed(config.train_move_speed)
     if config.train_low_foot is not None:  # cheetah stand on one foot only
         env.unwrapped.set_low_foot(config.train_low_foot)
+    if config.train_still_speed is not None:  # cheetah stand staying in place
+        env.unwrapped.set_still_speed(config.train_still_speed)
     if config.train_stand_power is not None:  # the stickman's posture weighs more
         env.unwrapped.set_stand_power(config.train_stand_power)
     state_dim = env.observation_space["state"].shape[0]

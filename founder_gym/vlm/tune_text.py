@@ -100,10 +100,11 @@ class TextTuneConfig:
 @dataclass
 class EmbeddedClips:
     """Clips of the tuned datasets: frozen video embeddings ``(N, dim)``, the privileged
-    states of their frames ``(N, F, D)`` and their domain names."""
+    states of their frames (``N`` arrays ``(F, D)``; ``D`` differs between domains) and
+    their domain names."""
 
     video: torch.Tensor
-    states: np.ndarray
+    states: list[np.ndarray]
     domains: list[str]
 
 
@@ -148,7 +149,7 @@ def embed_clips(
         if len(batch) == EMBED_CHUNK:
             flush()
     flush()
-    return EmbeddedClips(torch.cat(videos), np.stack(states), domains)
+    return EmbeddedClips(torch.cat(videos), states, domains)
 
 
 def anchor_texts(
