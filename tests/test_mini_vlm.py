@@ -139,3 +139,19 @@ def test_text_tuning_moves_only_the_text_side(reach_dataset, trained_mini, tmp_p
     args += ["--clips", "256"]
     assert main([*args, "--out", str(tmp_path / "cli.safetensors")]) == 0
     assert MiniVLM(tmp_path / "cli.safetensors").identity != MiniVLM(base).identity
+
+
+def test_text_tuning_takes_domains_whose_states_differ(reach_dataset, trained_mini, tmp_path):
+    from founder_gym.vlm.mini import load_mini_model
+    from founder_gym.vlm.tune_text import embed_clips
+
+    root = tmp_path / "cheetah-v0"
+    collect("cheetah", [Part("random", "cheetah-run", 40)], root, progress=False)
+    cheetah = OfflineDataset(root)
+    model, _ = load_mini_model(trained_mini)
+    rng = np.random.default_rng(0)
+    clips = embed_clips(model, [reach_dataset, cheetah], 64, "train", 10, rng)
+    assert len(clips.video) == len(clips.states) == len(clips.domains) == 64
+    assert set(clips.domains) == {"reach", "cheetah"}
+    dims = {d: s.shape[1] for d, s in zip(clips.domains, clips.states, strict=True)}
+    assert dims["reach"] != dims["cheetah"]  # one row width per domain, not one array
