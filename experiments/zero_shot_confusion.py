@@ -21,9 +21,8 @@ import numpy as np
 from founder_gym.data.dataset import OfflineDataset
 from founder_gym.tasks import tasks_of_domain
 from founder_gym.vlm.captions import caption_meaning
-from founder_gym.vlm.evaluate import expert_windows
+from founder_gym.vlm.evaluate import expert_windows, model_holdout
 from founder_gym.vlm.mini import MiniVLM
-from founder_gym.vlm.train_mini import MiniTrainConfig
 
 STATE_KEY = "state"
 TOP_MEANINGS = 3
@@ -46,7 +45,7 @@ def main() -> None:
         vlm.frames_per_clip,
         args.per_task,
         np.random.default_rng(0),
-        MiniTrainConfig().holdout_every,
+        model_holdout(vlm),
     )
     table: dict[str, dict[str, dict]] = {}
     for task, chosen in windows.items():

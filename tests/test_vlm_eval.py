@@ -11,10 +11,12 @@ from founder_gym.tasks import TASKS
 from founder_gym.vlm.evaluate import (
     PARAPHRASES,
     expert_windows,
+    model_holdout,
     prompt_precision,
     retrieval,
     zero_shot,
 )
+from founder_gym.vlm.holdout import Holdout
 from founder_gym.vlm.mini import MiniConfig, MiniVLM
 from founder_gym.vlm.train_mini import MiniTrainConfig, train_mini
 
@@ -50,6 +52,7 @@ def test_eval_on_a_tiny_model(tmp_path):
         progress=False,
     )
     vlm = MiniVLM(path)
+    assert model_holdout(vlm) == Holdout()  # the weights record the split they trained under
     result = retrieval(vlm, data, clips=64)
     assert result.queries > 1 and 0.0 <= result.recall_at_1 <= result.recall_at_5 <= 1.0
     # The clips classified are where the task's recorded reward is highest.

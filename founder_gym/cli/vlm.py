@@ -162,14 +162,20 @@ def _eval(args: argparse.Namespace, console: Console) -> int:
 
     from founder_gym.data.dataset import OfflineDataset
     from founder_gym.vlm.aligner import load_aligner
-    from founder_gym.vlm.evaluate import PROMPT_TOP, prompt_precision, retrieval, zero_shot
-    from founder_gym.vlm.train_mini import MiniTrainConfig
+    from founder_gym.vlm.evaluate import (
+        PROMPT_TOP,
+        model_holdout,
+        prompt_precision,
+        retrieval,
+        zero_shot,
+    )
 
     vlm = vlm_from_args(args)
     aligner = load_aligner(args.aligner, vlm.identity) if args.aligner else None
     ret = Table(title=f"text-to-video retrieval, held-out clips ({vlm.identity})")
-    holdout = None if args.all_episodes else MiniTrainConfig().holdout_every  # training's split
-    split = "every episode" if holdout is None else f"held-out episodes (every {holdout}th)"
+    trained = model_holdout(vlm)  # the model's own split
+    holdout = None if args.all_episodes else trained
+    split = "every episode" if holdout is None else f"held-out episodes ({holdout.describe()})"
     shot = Table(title=f"zero-shot task classification of expert clips, {split}")
     for name in ("domain", "queries", "recall@1", "recall@5"):
         ret.add_column(name, justify="left" if name == "domain" else "right")
@@ -189,15 +195,15 @@ def _eval(args: argparse.Namespace, console: Console) -> int:
     for path in args.datasets:
         data = OfflineDataset(path)
         try:
-            p = prompt_precision(vlm, data, top, aligner=aligner, holdout_every=holdout)
+            p = prompt_precision(vlm, data, top, aligner=aligner, holdout=holdout)
             tasks = ", ".join(f"{t}: {v:.2f} ({p.chance[t]:.2f})" for t, v in p.per_task.items())
             near.add_row(p.domain, str(p.steps), f"{p.mean:.2f}", tasks)
         except ValueError as error:
             console.print(f"[yellow]{error}[/yellow]")
-        r = retrieval(vlm, data, clips=args.clips)
+        r = retrieval(vlm, data, clips=args.clips, holdout=trained)
         ret.add_row(r.domain, str(r.queries), f"{r.recall_at_1:.2f}", f"{r.recall_at_5:.2f}")
         try:
-            z = zero_shot(vlm, data, per_task=args.per_task, aligner=aligner, holdout_every=holdout)
+            z = zero_shot(vlm, data, per_task=args.per_task, aligner=aligner, holdout=holdout)
         except ValueError as error:
             console.print(f"[yellow]{error}[/yellow]")
             continue

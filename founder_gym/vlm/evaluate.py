@@ -23,6 +23,7 @@ import torch
 from founder_gym.data.dataset import OfflineDataset
 from founder_gym.tasks import tasks_of_domain
 from founder_gym.vlm.base import VideoLanguageModel
+from founder_gym.vlm.holdout import Holdout
 from founder_gym.vlm.train_mini import CaptionedClips
 
 LATE_FRACTION = 0.3  # the last 30% of an expert run's episodes (when no reward is recorded)
@@ -99,15 +100,28 @@ class PromptPrecisionResult:
         return float(np.mean(list(self.per_task.values()))) if self.per_task else float("nan")
 
 
+def model_holdout(vlm: VideoLanguageModel) -> Holdout:
+    """The held-out split ``vlm`` was trained under: the one its weights record (the mini
+    VLM), else the default (a model trained elsewhere saw none of these datasets)."""
+    metadata = getattr(vlm, "metadata", None)
+    return Holdout.of_weights(metadata) if metadata is not None else Holdout()
+
+
 def retrieval(
-    vlm: VideoLanguageModel, dataset: OfflineDataset, clips: int = 256, seed: int = 0
+    vlm: VideoLanguageModel,
+    dataset: OfflineDataset,
+    clips: int = 256,
+    seed: int = 0,
+    holdout: Holdout | None = None,
 ) -> RetrievalResult:
-    """Recall@1/@5 of caption -> clip retrieval on held-out episodes.
+    """Recall@1/@5 of caption -> clip retrieval on held-out episodes (``holdout``'s split;
+    default: the one ``vlm`` was trained under, :func:`model_holdout`).
 
     One query per distinct meaning among the clips (its first sampled caption, so the
     wording is one of the paraphrases); a retrieved clip is a hit when its caption means
     the same (:func:`~founder_gym.vlm.captions.caption_meaning`)."""
-    sampler = CaptionedClips([dataset], vlm.frames_per_clip, "holdout", 10, seed)
+    holdout = holdout or model_holdout(vlm)
+    sampler = CaptionedClips([dataset], vlm.frames_per_clip, "holdout", holdout, seed)
     frames, captions = sampler.sample(clips)
     meanings = sampler.meanings
     video = vlm.embed_video(frames.numpy())
@@ -128,7 +142,7 @@ def expert_windows(
     frames: int,
     per_task: int,
     rng: np.random.Generator,
-    holdout_every: int | None = None,
+    holdout: Holdout | None = None,
 ) -> dict[str, list[tuple[int, int]]]:
     """``per_task`` clips ``(episode, start)`` of each task from its expert runs, where the
     task is done best.
@@ -138,12 +152,13 @@ def expert_windows(
     the privileged infos, never seen by FOUNDER) averaged over the clip, and the best
     non-overlapping ones are kept (at most ``MAX_CLIPS_PER_EPISODE`` per episode, so one
     lucky episode does not fill the set). Without recorded rewards the clips come from the
-    late part of the runs, where the expert is best. With ``holdout_every`` only the
-    held-out episodes of the mini VLM's split (every ``holdout_every``-th) are used.
+    late part of the runs, where the expert is best. With ``holdout`` only the held-out
+    episodes of that split (the mini VLM's: :func:`model_holdout`) are used.
     """
+    held = None if holdout is None else holdout.mask(dataset)
     by_task: dict[str, list[int]] = {}
     for i in range(len(dataset)):
-        if holdout_every is not None and i % holdout_every != holdout_every - 1:
+        if held is not None and not held[i]:
             continue
         source = dataset.source(i)
         if source.get("policy") == "expert":
@@ -186,12 +201,12 @@ def _expert_clips(
     frames: int,
     per_task: int,
     rng: np.random.Generator,
-    holdout_every: int | None,
+    holdout: Holdout | None,
 ) -> dict[str, np.ndarray]:
     """uint8 ``(per_task, F, S, S, 3)`` clips of :func:`expert_windows` per task."""
     return {
         task: np.stack([np.asarray(dataset.images(e)[t : t + frames]) for e, t in windows])
-        for task, windows in expert_windows(dataset, frames, per_task, rng, holdout_every).items()
+        for task, windows in expert_windows(dataset, frames, per_task, rng, holdout).items()
     }
 
 
@@ -201,12 +216,12 @@ def zero_shot(
     per_task: int = 32,
     seed: int = 0,
     aligner: torch.nn.Module | None = None,
-    holdout_every: int | None = None,
+    holdout: Holdout | None = None,
 ) -> ZeroShotResult:
     """Classify expert clips of each task against the domain's task prompts (with
-    ``holdout_every``, clips of the held-out episodes only: see :func:`expert_windows`)."""
+    ``holdout``, clips of its held-out episodes only: see :func:`expert_windows`)."""
     rng = np.random.default_rng(seed)
-    clips = _expert_clips(dataset, vlm.frames_per_clip, per_task, rng, holdout_every)
+    clips = _expert_clips(dataset, vlm.frames_per_clip, per_task, rng, holdout)
     if not clips:
         raise ValueError(f"{dataset.root}: no expert episodes to classify")
     tasks = [t.name for t in tasks_of_domain(dataset.domain)]
@@ -239,22 +254,19 @@ def prompt_precision(
     dataset: OfflineDataset,
     top: float = PROMPT_TOP,
     aligner: torch.nn.Module | None = None,
-    holdout_every: int | None = None,
+    holdout: Holdout | None = None,
 ) -> PromptPrecisionResult:
     """For each task with expert episodes in ``dataset``, the share of the ``top`` fraction
     of step clips nearest its paper prompt that come from its expert episodes (with
-    ``holdout_every``, the clips of the held-out episodes only: every ``holdout_every``-th).
+    ``holdout``, the clips of its held-out episodes only).
 
     Raises:
         ValueError: ``top`` outside ``(0, 1]``, or no expert episodes in the dataset.
     """
     if not 0 < top <= 1:
         raise ValueError(f"top must be in (0, 1], got {top}")
-    episodes = [
-        i
-        for i in range(len(dataset))
-        if holdout_every is None or i % holdout_every == holdout_every - 1
-    ]
+    held = None if holdout is None else holdout.mask(dataset)
+    episodes = [i for i in range(len(dataset)) if held is None or held[i]]
     labels: list[str] = []
     chunks = []
     for i in episodes:

@@ -27,6 +27,7 @@ from founder_gym.common.precision import resolve as resolve_precision
 from founder_gym.common.training_loop import LoopSettings, TrainingLoop, gradient_step
 from founder_gym.data.dataset import OfflineDataset
 from founder_gym.vlm.captions import caption_clip, caption_meaning
+from founder_gym.vlm.holdout import Holdout
 from founder_gym.vlm.mini import MiniConfig, MiniVLMModel, load_minilm, minilm_sentences, save_mini
 
 log = logging.getLogger("founder_gym")
@@ -64,7 +65,11 @@ class MiniTrainConfig:
         lr: AdamW learning rate.
         weight_decay: AdamW weight decay.
         seed: seed of clip sampling, captions and initialisation.
-        holdout_every: every n-th episode of each dataset is held out for evaluation.
+        holdout_every: every n-th episode of each recipe part of each dataset is held out
+            for evaluation (:class:`~founder_gym.vlm.holdout.Holdout`, rule
+            ``holdout_rule``; the split is recorded in the weights).
+        holdout_rule: ``per-source`` (every n-th of each part) or ``every`` (of the whole
+            dataset, the rule of weights trained before 2026-12-21).
         domains_per_batch: datasets each batch is drawn from (None: all).
         checkpoint_every: steps between resumable checkpoints.
         log_every: steps between TensorBoard scalars.
@@ -80,6 +85,7 @@ class MiniTrainConfig:
     weight_decay: float = 1e-4
     seed: int = 0
     holdout_every: int = 10
+    holdout_rule: str = "per-source"
     domains_per_batch: int | None = 2
     checkpoint_every: int = 250
     log_every: int = 10
@@ -98,6 +104,12 @@ class MiniTrainConfig:
                 f"MiniTrainConfig.domains_per_batch must be >= 1 or None, "
                 f"got {self.domains_per_batch}"
             )
+        Holdout(self.holdout_every, self.holdout_rule)  # raises on a bad split
+
+    @property
+    def holdout(self) -> Holdout:
+        """The held-out split of this recipe."""
+        return Holdout(self.holdout_every, self.holdout_rule)
 
 
 class CaptionedClips:
@@ -107,7 +119,7 @@ class CaptionedClips:
         datasets: the datasets.
         frames: clip length.
         split: ``"train"`` or ``"holdout"`` episodes.
-        holdout_every: every n-th episode is held out.
+        holdout: the held-out split (an int ``n``: every n-th episode of each recipe part).
         seed: sampling seed.
     """
 
@@ -116,16 +128,18 @@ class CaptionedClips:
         datasets: Sequence[OfflineDataset],
         frames: int,
         split: str,
-        holdout_every: int,
+        holdout: Holdout | int,
         seed: int,
     ) -> None:
         self.datasets = list(datasets)
         self.frames = frames
         self.rng = np.random.default_rng(seed)
         self.pools: list[np.ndarray] = []
+        if not isinstance(holdout, Holdout):
+            holdout = Holdout(every=holdout)
         for data in self.datasets:
             ids = np.arange(len(data))
-            held = ids % holdout_every == holdout_every - 1
+            held = holdout.mask(data)
             chosen = ids[held] if split == "holdout" else ids[~held]
             self.pools.append(chosen[data.lengths[chosen] + 1 >= frames])
         if not any(len(p) for p in self.pools):
@@ -248,9 +262,7 @@ def train_mini(
     torch.manual_seed(config.seed)
     model = MiniVLMModel(model_config)
     sentences_of = SentenceCache()
-    clips = CaptionedClips(
-        datasets, model_config.frames, "train", config.holdout_every, config.seed
-    )
+    clips = CaptionedClips(datasets, model_config.frames, "train", config.holdout, config.seed)
     optimizer = torch.optim.AdamW(
         [p for p in model.parameters() if p.requires_grad],
         lr=config.lr,
@@ -310,6 +322,7 @@ def train_mini(
 
     loop.run(step_fn)
     domains = sorted({d.domain for d in datasets})
-    path = save_mini(model.eval(), out, {"domains": ",".join(domains), "steps": str(config.steps)})
+    extra = {"domains": ",".join(domains), "steps": str(config.steps)}
+    path = save_mini(model.eval(), out, {**extra, **config.holdout.to_metadata()})
     shutil.rmtree(run / "checkpoint", ignore_errors=True)
     return path

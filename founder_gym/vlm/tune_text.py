@@ -35,6 +35,7 @@ from founder_gym.data.dataset import OfflineDataset
 from founder_gym.tasks import TASKS
 from founder_gym.vlm.base import weights_hash
 from founder_gym.vlm.captions import caption_clip, caption_meaning
+from founder_gym.vlm.holdout import Holdout
 from founder_gym.vlm.mini import MiniVLMModel, load_mini_model, save_mini
 from founder_gym.vlm.train_mini import (
     MAX_LOGIT_SCALE,
@@ -60,7 +61,6 @@ class TextTuneConfig:
         clips: clips of the tuned datasets embedded once by the frozen video tower.
         heldout_clips: held-out clips the accuracies before and after are measured on.
         anchor_captions: captions drawn from each anchor dataset (other domains).
-        holdout_every: every n-th episode is held out (the evaluation's clips).
         seed: seed of clip sampling and captions.
         log_every, checkpoint_every: steps between TensorBoard scalars / checkpoints.
     """
@@ -73,7 +73,6 @@ class TextTuneConfig:
     clips: int = 8192
     heldout_clips: int = 1024
     anchor_captions: int = 256
-    holdout_every: int = 10
     seed: int = 0
     log_every: int = 25
     checkpoint_every: int = 500
@@ -85,7 +84,6 @@ class TextTuneConfig:
             "lr",
             "clips",
             "heldout_clips",
-            "holdout_every",
             "log_every",
         ):
             if getattr(self, name) <= 0:
@@ -113,7 +111,7 @@ def embed_clips(
     datasets: Sequence[OfflineDataset],
     count: int,
     split: str,
-    holdout_every: int,
+    holdout: Holdout | int,
     rng: np.random.Generator,
 ) -> EmbeddedClips:
     """``count`` clips drawn uniformly over the episodes of ``split`` (``train`` /
@@ -124,7 +122,7 @@ def embed_clips(
     """
     frames = model.config.frames
     # The same split and length rule as the mini VLM's own training (raises when empty).
-    sampler = CaptionedClips(datasets, frames, split, holdout_every, seed=0)
+    sampler = CaptionedClips(datasets, frames, split, holdout, seed=0)
     pools = [(d, int(i)) for d, pool in enumerate(sampler.pools) for i in pool]
     picks = [pools[int(i)] for i in rng.integers(len(pools), size=count)]
     videos, states, domains = [], [], []
@@ -232,8 +230,9 @@ def tune_text(
     tuned = {d.domain for d in datasets}
     sentences = SentenceCache()
     rng = np.random.default_rng(config.seed)
-    train = embed_clips(model, datasets, config.clips, "train", config.holdout_every, rng)
-    held = embed_clips(model, datasets, config.heldout_clips, "holdout", config.holdout_every, rng)
+    holdout = Holdout.of_weights(metadata)  # the base's split: its held-out clips stay unseen
+    train = embed_clips(model, datasets, config.clips, "train", holdout, rng)
+    held = embed_clips(model, datasets, config.heldout_clips, "holdout", holdout, rng)
     frames = model.config.frames
     anchors = anchor_texts(tuned, anchor_datasets, config.anchor_captions, frames, config.seed)
     anchor_sentences = sentences(anchors)
