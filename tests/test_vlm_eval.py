@@ -9,6 +9,7 @@ from founder_gym.data.policies import PolicyConfig
 from founder_gym.data.recipes import Part
 from founder_gym.tasks import TASKS
 from founder_gym.vlm.evaluate import (
+    MAX_CLIPS_PER_EPISODE,
     PARAPHRASES,
     expert_windows,
     model_holdout,
@@ -56,7 +57,7 @@ def test_eval_on_a_tiny_model(tmp_path):
     result = retrieval(vlm, data, clips=64)
     assert result.queries > 1 and 0.0 <= result.recall_at_1 <= result.recall_at_5 <= 1.0
     # The clips classified are where the task's recorded reward is highest.
-    windows = expert_windows(data, 8, 6, np.random.default_rng(0))
+    windows = expert_windows(data, 8, 6, np.random.default_rng(0), min_share=0.0)
     for task, chosen in windows.items():
         assert len(chosen) == 6 and len(set(chosen)) == 6
 
@@ -68,7 +69,22 @@ def test_eval_on_a_tiny_model(tmp_path):
             picked = [clip_reward(e, t) for t in starts if (e, t) in chosen]
             others = [clip_reward(e, t) for t in starts if (e, t) not in chosen]
             assert min(picked) >= max(others, default=-np.inf), (task, e)
-    shot = zero_shot(vlm, data, per_task=8)
+    # By default only clips earning at least half the best clip's reward are scored.
+    shown = expert_windows(data, 8, 6, np.random.default_rng(0), min_share=0.5)
+    for task, chosen in shown.items():
+
+        def reward_of(e, t, task=task):
+            return float(data.privileged(e)[f"reward/{task}"][t : t + 8].mean())
+
+        rewards = [reward_of(e, t) for e, t in chosen]
+        best = max(
+            reward_of(e, t)
+            for e in {e for e, _ in windows[task]}
+            for t in range(0, len(data.privileged(e)[f"reward/{task}"]) - 7, 8)
+        )
+        floor = 0.5 * best if best > 0 else -np.inf  # shares of negative rewards: no floor
+        assert 1 <= len(chosen) <= 6 and min(rewards) >= floor - 1e-9, task
+    shot = zero_shot(vlm, data, per_task=8, min_share=0.0)
     assert shot.clips == 16 and set(shot.per_task) == {"reach-top-left", "reach-bottom-right"}
     assert 0.0 <= shot.accuracy_paper <= 1.0
     _prompt_precision(vlm, data)
@@ -141,3 +157,24 @@ def test_aligner_raises_text_to_clip_cosine_on_the_shipped_mini(tmp_path):
     with torch.no_grad():
         after = F.cosine_similarity(aligner(text), clip_embeddings).mean()
     assert after > before + 0.05, (float(before), float(after))
+
+
+def test_scored_clips_earn_at_least_a_share_of_the_best_clips_reward(tmp_path):
+    root = tmp_path / "cheetah-v0"
+    collect("cheetah", [Part("expert", "cheetah-run", 300)], root, progress=False)
+    data = OfflineDataset(root)
+    clips = {}  # episode -> mean reward of its non-overlapping 8-step clips
+    for e in range(len(data)):
+        reward = np.asarray(data.privileged(e)["reward/cheetah-run"], np.float64)
+        clips[e] = np.convolve(reward, np.ones(8) / 8, mode="valid")[::8]
+    best = max(c.max() for c in clips.values())
+    assert best > 0
+    for share in (0.0, 0.5, 0.9):
+        every = sum(len(c) for c in clips.values())  # per_task: room for every clip
+        chosen = expert_windows(data, 8, every, np.random.default_rng(0), min_share=share)
+        kept = [clips[e][t // 8] for e, t in chosen["cheetah-run"]]
+        assert min(kept) >= share * best - 1e-9, share
+        # every clip at or above the floor is kept, up to the per-episode cap
+        floor = share * best if share > 0 else -np.inf
+        expected = sum(min(MAX_CLIPS_PER_EPISODE, int((c >= floor).sum())) for c in clips.values())
+        assert len(kept) == expected, share

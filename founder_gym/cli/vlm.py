@@ -163,6 +163,7 @@ def _eval(args: argparse.Namespace, console: Console) -> int:
     from founder_gym.data.dataset import OfflineDataset
     from founder_gym.vlm.aligner import load_aligner
     from founder_gym.vlm.evaluate import (
+        MIN_REWARD_SHARE,
         PROMPT_TOP,
         model_holdout,
         prompt_precision,
@@ -176,7 +177,10 @@ def _eval(args: argparse.Namespace, console: Console) -> int:
     trained = model_holdout(vlm)  # the model's own split
     holdout = None if args.all_episodes else trained
     split = "every episode" if holdout is None else f"held-out episodes ({holdout.describe()})"
-    shot = Table(title=f"zero-shot task classification of expert clips, {split}")
+    shot = Table(
+        title=f"zero-shot task classification of expert clips that show their task (at "
+        f"least {MIN_REWARD_SHARE:.0%} of the best clip's task reward), {split}"
+    )
     for name in ("domain", "queries", "recall@1", "recall@5"):
         ret.add_column(name, justify="left" if name == "domain" else "right")
     for name in ("domain", "clips", "paper prompts", "paraphrases", "per task (paper prompts)"):

@@ -28,6 +28,11 @@ from founder_gym.vlm.train_mini import CaptionedClips
 
 LATE_FRACTION = 0.3  # the last 30% of an expert run's episodes (when no reward is recorded)
 MAX_CLIPS_PER_EPISODE = 4
+# A clip shows its task when it earns at least this share of the reward of the task's best
+# clip among the episodes scored: the expert runs are training runs, and their early
+# checkpoints' clips may not perform the task at all (cheetah stand's middle stage of
+# 2026-12-21 scored 0.01 normalized; 15 of its 24 "stand" clips showed no stand).
+MIN_REWARD_SHARE = 0.5
 PROMPT_TOP = 0.01  # prompt precision counts the nearest 1% of step clips
 
 PARAPHRASES: dict[str, str] = {
@@ -143,6 +148,7 @@ def expert_windows(
     per_task: int,
     rng: np.random.Generator,
     holdout: Holdout | None = None,
+    min_share: float = MIN_REWARD_SHARE,
 ) -> dict[str, list[tuple[int, int]]]:
     """``per_task`` clips ``(episode, start)`` of each task from its expert runs, where the
     task is done best.
@@ -151,7 +157,9 @@ def expert_windows(
     not show the task yet: clips are ranked by the task's ground-truth reward (recorded in
     the privileged infos, never seen by FOUNDER) averaged over the clip, and the best
     non-overlapping ones are kept (at most ``MAX_CLIPS_PER_EPISODE`` per episode, so one
-    lucky episode does not fill the set). Without recorded rewards the clips come from the
+    lucky episode does not fill the set), among those earning at least ``min_share`` of the
+    best clip's reward when that is positive (fewer than ``per_task`` when fewer do; 0
+    keeps every clip). Without recorded rewards the clips come from the
     late part of the runs, where the expert is best. With ``holdout`` only the held-out
     episodes of that split (the mini VLM's: :func:`model_holdout`) are used.
     """
@@ -179,8 +187,13 @@ def expert_windows(
             scored += [(float(window[t]), e, int(t)) for t in starts]
         if scored and len(scored) >= per_task:
             scored.sort(key=lambda x: -x[0])
+            best = scored[0][0]
+            # a share of a reward is only meaningful above 0 (reach's rewards are negative)
+            floor = min_share * best if min_share > 0 and best > 0 else -np.inf
             chosen, per_episode = [], {}
-            for _, e, t in scored:
+            for reward, e, t in scored:
+                if reward < floor:
+                    break
                 if per_episode.get(e, 0) < MAX_CLIPS_PER_EPISODE:
                     chosen.append((e, t))
                     per_episode[e] = per_episode.get(e, 0) + 1
@@ -202,11 +215,15 @@ def _expert_clips(
     per_task: int,
     rng: np.random.Generator,
     holdout: Holdout | None,
+    min_share: float = MIN_REWARD_SHARE,
 ) -> dict[str, np.ndarray]:
-    """uint8 ``(per_task, F, S, S, 3)`` clips of :func:`expert_windows` per task."""
+    """uint8 ``(N, F, S, S, 3)`` clips (``N <= per_task``) of :func:`expert_windows` per
+    task."""
+    windows = expert_windows(dataset, frames, per_task, rng, holdout, min_share)
     return {
-        task: np.stack([np.asarray(dataset.images(e)[t : t + frames]) for e, t in windows])
-        for task, windows in expert_windows(dataset, frames, per_task, rng, holdout).items()
+        task: np.stack([np.asarray(dataset.images(e)[t : t + frames]) for e, t in chosen])
+        for task, chosen in windows.items()
+        if chosen
     }
 
 
@@ -217,11 +234,14 @@ def zero_shot(
     seed: int = 0,
     aligner: torch.nn.Module | None = None,
     holdout: Holdout | None = None,
+    min_share: float = MIN_REWARD_SHARE,
 ) -> ZeroShotResult:
     """Classify expert clips of each task against the domain's task prompts (with
-    ``holdout``, clips of its held-out episodes only: see :func:`expert_windows`)."""
+    ``holdout``, clips of its held-out episodes only; clips that earn less than
+    ``min_share`` of the task's best clip's reward are left out: see
+    :func:`expert_windows`)."""
     rng = np.random.default_rng(seed)
-    clips = _expert_clips(dataset, vlm.frames_per_clip, per_task, rng, holdout)
+    clips = _expert_clips(dataset, vlm.frames_per_clip, per_task, rng, holdout, min_share)
     if not clips:
         raise ValueError(f"{dataset.root}: no expert episodes to classify")
     tasks = [t.name for t in tasks_of_domain(dataset.domain)]
