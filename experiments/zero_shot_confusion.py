@@ -21,7 +21,7 @@ import numpy as np
 from founder_gym.data.dataset import OfflineDataset
 from founder_gym.tasks import tasks_of_domain
 from founder_gym.vlm.captions import caption_meaning
-from founder_gym.vlm.evaluate import expert_windows, model_holdout
+from founder_gym.vlm.evaluate import MIN_REWARD_SHARE, expert_windows, model_holdout
 from founder_gym.vlm.mini import MiniVLM
 
 STATE_KEY = "state"
@@ -33,6 +33,12 @@ def main() -> None:
     parser.add_argument("dataset")
     parser.add_argument("--model", required=True, help="mini VLM weights")
     parser.add_argument("--per-task", type=int, default=32)
+    parser.add_argument(
+        "--min-share",
+        type=float,
+        default=MIN_REWARD_SHARE,
+        help="only clips earning this share of the task's best clip's reward (vlm eval's)",
+    )
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
     data = OfflineDataset(args.dataset)
@@ -46,6 +52,7 @@ def main() -> None:
         args.per_task,
         np.random.default_rng(0),
         model_holdout(vlm),
+        args.min_share,
     )
     table: dict[str, dict[str, dict]] = {}
     for task, chosen in windows.items():

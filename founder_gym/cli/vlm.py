@@ -87,6 +87,13 @@ def _add_eval(vsub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="classify clips of every episode (default: the mini VLM's held-out episodes)",
     )
+    q.add_argument(
+        "--min-share",
+        type=float,
+        help="classify only clips earning at least this share of the task's best clip's "
+        "reward, in [0, 1); 0 takes the best clips whatever they earn (default: "
+        "founder_gym.vlm.evaluate.MIN_REWARD_SHARE, half)",
+    )
     q.set_defaults(func=_eval)
 
 
@@ -177,10 +184,15 @@ def _eval(args: argparse.Namespace, console: Console) -> int:
     trained = model_holdout(vlm)  # the model's own split
     holdout = None if args.all_episodes else trained
     split = "every episode" if holdout is None else f"held-out episodes ({holdout.describe()})"
-    shot = Table(
-        title=f"zero-shot task classification of expert clips that show their task (at "
-        f"least {MIN_REWARD_SHARE:.0%} of the best clip's task reward), {split}"
+    share = MIN_REWARD_SHARE if args.min_share is None else args.min_share
+    if not 0 <= share < 1:
+        raise ValueError(f"--min-share must be in [0, 1), got {share}")
+    shown = (
+        f"that show their task (at least {share:.0%} of the best clip's task reward)"
+        if share > 0
+        else "where their task's reward is highest"
     )
+    shot = Table(title=f"zero-shot task classification of expert clips {shown}, {split}")
     for name in ("domain", "queries", "recall@1", "recall@5"):
         ret.add_column(name, justify="left" if name == "domain" else "right")
     for name in ("domain", "clips", "paper prompts", "paraphrases", "per task (paper prompts)"):
@@ -207,7 +219,9 @@ def _eval(args: argparse.Namespace, console: Console) -> int:
         r = retrieval(vlm, data, clips=args.clips, holdout=trained)
         ret.add_row(r.domain, str(r.queries), f"{r.recall_at_1:.2f}", f"{r.recall_at_5:.2f}")
         try:
-            z = zero_shot(vlm, data, per_task=args.per_task, aligner=aligner, holdout=holdout)
+            z = zero_shot(
+                vlm, data, args.per_task, aligner=aligner, holdout=holdout, min_share=share
+            )
         except ValueError as error:
             console.print(f"[yellow]{error}[/yellow]")
             continue
