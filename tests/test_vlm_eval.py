@@ -178,3 +178,5 @@ def test_scored_clips_earn_at_least_a_share_of_the_best_clips_reward(tmp_path):
         floor = share * best if share > 0 else -np.inf
         expected = sum(min(MAX_CLIPS_PER_EPISODE, int((c >= floor).sum())) for c in clips.values())
         assert len(kept) == expected, share
+    with pytest.raises(ValueError, match=r"min_share must be in \[0, 1\), got 1.0"):
+        expert_windows(data, 8, 4, np.random.default_rng(0), min_share=1.0)

@@ -163,6 +163,8 @@ def expert_windows(
     late part of the runs, where the expert is best. With ``holdout`` only the held-out
     episodes of that split (the mini VLM's: :func:`model_holdout`) are used.
     """
+    if not 0 <= min_share < 1:
+        raise ValueError(f"min_share must be in [0, 1), got {min_share}")
     held = None if holdout is None else holdout.mask(dataset)
     by_task: dict[str, list[int]] = {}
     for i in range(len(dataset)):
