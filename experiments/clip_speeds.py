@@ -19,11 +19,8 @@ from pathlib import Path
 import numpy as np
 
 from founder_gym.data.dataset import OfflineDataset
-from founder_gym.vlm.captions import caption_meaning
+from founder_gym.vlm.captions import SPEED_COLUMN, caption_meaning, forward_speed
 
-# Column of the forward speed in each domain's state row (the layouts the envs document;
-# the captions read the same columns).
-SPEED_COLUMN = {"cheetah": 8, "walker": 2 * 7 + 2, "stickman": 2 * 13 + 2, "quadruped": 44}
 FRAMES = 8
 SKIP = 50  # agent steps left out at the start of an episode (the fall from the reset)
 TOP = 4
@@ -33,7 +30,6 @@ def clip_speeds(data: OfflineDataset) -> dict[str, dict]:
     """Per expert part ``task/stage``: clip count, speed quantiles and motion words."""
     if data.domain not in SPEED_COLUMN:
         raise ValueError(f"{data.root}: speeds are read for {sorted(SPEED_COLUMN)}")
-    column = SPEED_COLUMN[data.domain]
     speeds: dict[str, list[float]] = collections.defaultdict(list)
     words: dict[str, collections.Counter] = collections.defaultdict(collections.Counter)
     for i in range(len(data)):
@@ -44,7 +40,7 @@ def clip_speeds(data: OfflineDataset) -> dict[str, dict]:
         state = np.asarray(data.privileged(i)["state"])
         for start in range(SKIP, len(state) - FRAMES, FRAMES):
             clip = state[start : start + FRAMES]
-            speeds[part].append(float(clip[:, column].mean()))
+            speeds[part].append(forward_speed(data.domain, clip))
             words[part][caption_meaning(data.domain, clip).split(", ")[-1]] += 1
     out = {}
     for part in sorted(speeds):

@@ -31,6 +31,14 @@ SLOW_FROUDE = 0.1  # below: moving slowly (or backward, when negative)
 STILL_FROUDE = 0.02  # below: staying in place
 # Leg length (hip to foot, metres) of each body, measured on its MuJoCo model at rest.
 LEG_LENGTH: dict[str, float] = {"cheetah": 0.6, "walker": 0.95, "stickman": 0.95, "quadruped": 0.38}
+# Column of the forward speed (m/s) in each locomotion domain's state row (the layouts the
+# envs document; the planar bodies' is after 2 orientation columns per body and the height).
+SPEED_COLUMN: dict[str, int] = {
+    "cheetah": 8,
+    "walker": 2 * 7 + 2,
+    "stickman": 2 * 13 + 2,
+    "quadruped": 44,
+}
 SPIN = 3.0
 UPRIGHT = 0.8
 INVERTED = -0.5
@@ -57,6 +65,13 @@ def _froude(v: float, leg: float) -> float:
     """The Froude number of forward speed ``v`` (m/s) for legs ``leg`` metres long, signed:
     negative when moving backward."""
     return v * abs(v) / (GRAVITY * leg)
+
+
+def forward_speed(domain: str, states: np.ndarray) -> float:
+    """Mean forward speed (m/s) of a locomotion clip's state rows ``(F, D)``."""
+    if domain not in SPEED_COLUMN:
+        raise ValueError(f"no forward speed in {domain!r} states; domains: {sorted(SPEED_COLUMN)}")
+    return float(np.asarray(states)[:, SPEED_COLUMN[domain]].mean())
 
 
 def _speed_phrase(v: float, leg: float, rng: np.random.Generator) -> str:
@@ -176,7 +191,7 @@ def cheetah_stands(feet: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def _cheetah(s: np.ndarray, rng: np.random.Generator) -> str:
     # state: qpos[1:] = rootz, rooty, 6 joints; qvel = rootx, rootz, rooty, 6 joints
-    pitch, v, w = float(s[:, 1].mean()), float(s[:, 8].mean()), float(s[:, 10].mean())
+    pitch, v, w = float(s[:, 1].mean()), forward_speed("cheetah", s), float(s[:, 10].mean())
     on_back, on_front = cheetah_stands(cheetah_feet_heights(s).mean(0))
     body = _pick(rng, BODIES["cheetah"])
     if abs(w) > SPIN:
@@ -234,7 +249,7 @@ def _planar(
         # state: orientations (xx, xz per body), torso height, qvel = rootz, rootx, rooty, ...
         upright = float(s[:, 0].mean())
         height = float(s[:, 2 * bodies].mean())
-        v, w = float(s[:, 2 * bodies + 2].mean()), float(s[:, 2 * bodies + 3].mean())
+        v, w = forward_speed(domain, s), float(s[:, 2 * bodies + 3].mean())
         still = _is_still(v, LEG_LENGTH[domain], w)
         posture = _posture_phrase(upright, height, tall, still, rng)
         return _locomotion(_pick(rng, BODIES[domain]), posture, v, LEG_LENGTH[domain], w, rng)
@@ -244,7 +259,7 @@ def _planar(
 
 def _quadruped(s: np.ndarray, rng: np.random.Generator) -> str:
     # state: egocentric joints (44), torso velocity (3), torso upright (1), imu (6), forces (24)
-    v, upright = float(s[:, 44].mean()), float(s[:, 47].mean())
+    v, upright = forward_speed("quadruped", s), float(s[:, 47].mean())
     return _locomotion(
         _pick(rng, BODIES["quadruped"]),
         _posture_phrase(upright, None, 0.0, _is_still(v, LEG_LENGTH["quadruped"], 0.0), rng),
