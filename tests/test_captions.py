@@ -185,3 +185,17 @@ def test_crafter_deeds_come_from_achievement_counters_when_recorded():
     s[-1, first + ACHIEVEMENT_NAMES.index("defeat_zombie")] = 1
     for _ in range(5):
         assert re.search("zombie|monster", caption_clip("crafter", s, rng))
+
+
+def test_manner_words_come_with_any_motion_at_random():
+    """A share of the locomotion captions carries a manner word ("smoothly", "clean"), as
+    often for a standing clip as for a running one: no state decides them."""
+    from founder_gym.vlm.captions import MANNER_FRACTION, MANNER_WORDS
+
+    def share(states) -> float:
+        rng = np.random.default_rng(3)
+        texts = [caption_clip("walker", states, rng) for _ in range(400)]
+        return np.mean([any(re.search(rf"\b{w}\b", t) for w in MANNER_WORDS) for t in texts])
+
+    for states in (_walker(speed=4.0), _walker(speed=0.0)):
+        assert abs(share(states) - MANNER_FRACTION) < 0.08

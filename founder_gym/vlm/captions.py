@@ -52,6 +52,30 @@ CHEETAH_LOW_FOOT = 0.26
 KITCHEN_MOVED = 0.02
 
 GENERIC_BODY_FRACTION = 0.3
+# Words of manner or quality that a watcher may add to any motion and that no simulator
+# state decides ("walking smoothly", "runs clean"). A share of the locomotion captions
+# carries one at random, whatever the clip shows, so that the text projection learns to
+# ignore them: a prompt's evaluative words then do not pull its embedding off the motion
+# it names.
+MANNER_FRACTION = 0.3
+MANNER_WORDS = (
+    "smoothly",
+    "cleanly",
+    "clean",
+    "neatly",
+    "nicely",
+    "well",
+    "properly",
+    "gracefully",
+    "steadily",
+    "with good form",
+    "efficiently",
+    "naturally",
+    "confidently",
+    "with skill",
+    "in a controlled way",
+    "perfectly",
+)
 GENERIC_BODIES = ("a robot", "the agent", "a body", "the character")
 BODIES: dict[str, tuple[str, ...]] = {
     "cheetah": ("a cheetah-like robot", "a two-legged cheetah robot", "the cheetah robot"),
@@ -148,6 +172,8 @@ def _locomotion(
     spin = _spin_phrase(w, rng)
     if spin:
         parts[2] = spin
+    if rng.random() < MANNER_FRACTION:
+        parts[2] = f"{parts[2]} {_pick(rng, MANNER_WORDS)}"
     template = _pick(rng, ("{0}, {1}, {2}", "{0} {2} while {1}", "{0} is {1} and {2}"))
     return template.format(*parts)
 
