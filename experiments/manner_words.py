@@ -23,7 +23,7 @@ import numpy as np
 from founder_gym.data.dataset import OfflineDataset
 from founder_gym.tasks import tasks_of_domain
 from founder_gym.vlm.captions import MANNER_WORDS
-from founder_gym.vlm.evaluate import MIN_REWARD_SHARE, expert_windows, model_holdout
+from founder_gym.vlm.evaluate import MIN_REWARD_SHARE, expert_clips, model_holdout
 from founder_gym.vlm.mini import MiniVLM
 
 # Manner words the captions never carry: robustness to them is learned, not memorised.
@@ -67,7 +67,7 @@ def main() -> None:
         if not weights:
             raise SystemExit(f"--model takes NAME=weights, got {spec!r}")
         vlm = MiniVLM(weights=weights)
-        windows = expert_windows(
+        clips = expert_clips(
             data,
             vlm.frames_per_clip,
             args.per_task,
@@ -75,13 +75,6 @@ def main() -> None:
             model_holdout(vlm),
             MIN_REWARD_SHARE,
         )
-        clips = {
-            task: np.stack(
-                [np.asarray(data.images(e)[t : t + vlm.frames_per_clip]) for e, t in chosen]
-            )
-            for task, chosen in windows.items()
-            if chosen
-        }
         base, per_task = accuracy(vlm, clips, names, paper)
         strip, _ = accuracy(vlm, clips, names, stripped)
         added = [accuracy(vlm, clips, names, [f"{p} {w}" for p in paper])[0] for w in words]

@@ -211,7 +211,7 @@ def expert_windows(
     return out
 
 
-def _expert_clips(
+def expert_clips(
     dataset: OfflineDataset,
     frames: int,
     per_task: int,
@@ -243,7 +243,7 @@ def zero_shot(
     ``min_share`` of the task's best clip's reward are left out: see
     :func:`expert_windows`)."""
     rng = np.random.default_rng(seed)
-    clips = _expert_clips(dataset, vlm.frames_per_clip, per_task, rng, holdout, min_share)
+    clips = expert_clips(dataset, vlm.frames_per_clip, per_task, rng, holdout, min_share)
     if not clips:
         raise ValueError(f"{dataset.root}: no expert episodes to classify")
     tasks = [t.name for t in tasks_of_domain(dataset.domain)]
