@@ -254,7 +254,7 @@ ALGORITHM_DEFAULTS: dict[str, dict[str, object]] = {
 
 # Env steps (500 per episode, action repeat 2) each shipped RL expert was trained for.
 TASK_STEPS: dict[str, int] = {
-    "cheetah-stand": 200_000,
+    "cheetah-stand": 100_000,
     "cheetah-run": 500_000,
     "walker-stand": 100_000,
     "walker-walk": 300_000,
@@ -338,10 +338,11 @@ TASK_TRAIN_MOVE_SPEED: dict[str, float] = {"quadruped-run": 3.0, "stickman-run":
 TASK_TRAIN_LOW_FOOT: dict[str, str] = {"cheetah-stand": "bfoot"}
 
 # Shaped training reward (ExpertConfig.train_still_speed) per task: the forward speed
-# (m/s) within which cheetah stand's training episodes count as staying in place. None
-# yet: the shipped stand expert was trained without it (it hops forward on its back foot
-# at a median 1.2 m/s in the dataset, results/issue15).
-TASK_TRAIN_STILL_SPEED: dict[str, float] = {}
+# (m/s) within which cheetah stand's training episodes count as staying in place. The
+# stand expert shipped before 2026-12-21 was trained without it and hopped forward on its
+# back foot (a median 1.2 m/s in its dataset, 32% of its clips captioned "running"); the
+# one trained from scratch with it stands in place (-0.01 m/s) at 1.02 (results/issue15).
+TASK_TRAIN_STILL_SPEED: dict[str, float] = {"cheetah-stand": 0.2}
 
 # Shaped training reward (ExpertConfig.train_stand_power) per task: the power the stickman's
 # stand term is raised to in training episodes. SAC kept its bow (stand) and its lean

@@ -51,7 +51,14 @@ class AlignerConfig:
     """
 
     hidden_ratio: float = 0.5
-    signal: float = 0.5
+    # The aligner learns on noised clip embeddings and is applied to text embeddings, so its
+    # input noise must reach as far from a clip as a prompt lies. With the mini VLM
+    # mini-e6f1f95d8aa6afa5 a prompt sits at cosine 0.58 to its task's clips, but input noised
+    # at signal 0.5 stays at 0.71 to its clip: the cheetah stand prompt fell outside what the
+    # aligner had learnt and was sent to the wrong clips (its goal's -D correlated -0.12 with
+    # the stand reward; 0.995 at signal 0.1, with the held-out diagnostic unchanged, gain
+    # 0.337 vs 0.332; results/issue19/session23/aligner_signal.txt).
+    signal: float = 0.1
     steps: int = 2000
     batch_size: int = 256
     lr: float = 1e-3
