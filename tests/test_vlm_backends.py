@@ -9,7 +9,14 @@ import torch.nn.functional as F
 from safetensors.torch import load_file
 
 from founder_gym.vlm import load_vlm
-from founder_gym.vlm.aligner import AlignerConfig, load_aligner, save_aligner, train_aligner
+from founder_gym.vlm.aligner import (
+    AlignerConfig,
+    for_vlm,
+    load_aligner,
+    save_aligner,
+    train_aligner,
+)
+from founder_gym.vlm.mini import MiniVLM
 from founder_gym.vlm.preprocess import IMAGENET_MEAN, IMAGENET_STD, frames_to_model_input
 from founder_gym.vlm.tiny_models import save_tiny_clip, save_tiny_xclip
 
@@ -86,7 +93,11 @@ def test_aligner_closes_a_modality_gap(tmp_path):
     raw = 2 * centre + torch.randn(n, rank, generator=g) @ span.T
     video = F.normalize(raw, dim=-1)
     text = F.normalize(raw + 1.5 * gap, dim=-1)
-    model = train_aligner(video[:1500], AlignerConfig(steps=600, batch_size=128), progress=False)
+    # GenRL's noise level, the base VLM's: this gap is one direction, which an aligner
+    # trained at 0.5 removes (0.88 -> 0.99); at the mini VLM's 0.1 it does not (0.81), so the
+    # level belongs to the VLM (MiniVLM.aligner_signal), not to the aligner.
+    config = AlignerConfig(steps=600, batch_size=128, signal=0.5)
+    model = train_aligner(video[:1500], config, progress=False)
     before = F.cosine_similarity(text[1500:], video[1500:]).mean()
     with torch.no_grad():
         after = F.cosine_similarity(model(text[1500:]), video[1500:]).mean()
@@ -146,3 +157,15 @@ def test_every_hf_model_load_asks_for_safetensors(tiny_models, monkeypatch):
         load_minilm()
         expected.append(("AutoModel", True))
     assert calls == expected
+
+
+def test_aligner_noise_level_is_the_vlms_unless_set(tiny_models):
+    xclip = load_vlm("xclip", model_id_or_path=str(tiny_models["xclip"]), local_files_only=True)
+    assert for_vlm(AlignerConfig(), xclip).signal == xclip.aligner_signal == 0.5
+    assert for_vlm(AlignerConfig(signal=0.3), xclip).signal == 0.3
+    assert MiniVLM.aligner_signal == 0.1
+    with pytest.raises(ValueError, match="signal is None"):
+        train_aligner(torch.randn(16, 8), AlignerConfig(steps=1), progress=False)
+    for bad in (0.0, -0.1, 1.5):
+        with pytest.raises(ValueError, match=f"signal must be in \\(0, 1\\] or None, got {bad}"):
+            AlignerConfig(signal=bad)

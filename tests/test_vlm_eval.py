@@ -137,7 +137,7 @@ def test_aligner_raises_text_to_clip_cosine_on_the_shipped_mini(tmp_path):
     import torch.nn.functional as F
 
     from founder_gym.vlm import load_vlm
-    from founder_gym.vlm.aligner import AlignerConfig, train_aligner
+    from founder_gym.vlm.aligner import AlignerConfig, for_vlm, train_aligner
     from founder_gym.vlm.embed import embed_dataset, load_embeddings
     from founder_gym.vlm.mini import SHIPPED_WEIGHTS
     from founder_gym.vlm.train_mini import CaptionedClips
@@ -149,7 +149,7 @@ def test_aligner_raises_text_to_clip_cosine_on_the_shipped_mini(tmp_path):
     vlm = load_vlm("mini")
     embed_dataset(root, vlm, progress=False)
     video = torch.cat(load_embeddings(root, vlm.identity))
-    aligner = train_aligner(video, AlignerConfig(steps=300), progress=False)
+    aligner = train_aligner(video, for_vlm(AlignerConfig(steps=300), vlm), progress=False)
     clips, captions = CaptionedClips([OfflineDataset(root)], 8, "holdout", 10, seed=1).sample(64)
     clip_embeddings = vlm.embed_video(clips.numpy())
     text = vlm.embed_text(captions)

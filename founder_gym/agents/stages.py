@@ -178,7 +178,13 @@ def _encode_embed_align(
     progress: bool,
 ) -> None:
     """The encoded states, the clip embeddings and the aligner, each only if missing."""
-    from founder_gym.vlm.aligner import aligner_split, diagnose_aligner, save_aligner, train_aligner
+    from founder_gym.vlm.aligner import (
+        aligner_split,
+        diagnose_aligner,
+        for_vlm,
+        save_aligner,
+        train_aligner,
+    )
     from founder_gym.vlm.embed import embed_dataset, load_embeddings
     from founder_gym.worldmodel.encode import encode_dataset
 
@@ -189,7 +195,9 @@ def _encode_embed_align(
         embeddings = load_embeddings(dataset.root, vlm.identity)
         train_eps, held_eps = aligner_split(len(embeddings))
         model = train_aligner(
-            torch.cat([embeddings[i] for i in train_eps]), config.aligner, progress=progress
+            torch.cat([embeddings[i] for i in train_eps]),
+            for_vlm(config.aligner, vlm),
+            progress=progress,
         )
         save_aligner(model, aligner, vlm.identity)
         out = layout.aligner_diagnostic(vlm.identity)

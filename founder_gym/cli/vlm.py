@@ -238,7 +238,7 @@ def _eval(args: argparse.Namespace, console: Console) -> int:
 def _align(args: argparse.Namespace, console: Console) -> int:
     import torch
 
-    from founder_gym.vlm.aligner import AlignerConfig, save_aligner, train_aligner
+    from founder_gym.vlm.aligner import AlignerConfig, for_vlm, save_aligner, train_aligner
     from founder_gym.vlm.embed import embed_dataset, load_embeddings
 
     vlm = vlm_from_args(args)
@@ -246,6 +246,6 @@ def _align(args: argparse.Namespace, console: Console) -> int:
     for dataset in args.datasets:
         embed_dataset(dataset, vlm)
         chunks += load_embeddings(dataset, vlm.identity)
-    model = train_aligner(torch.cat(chunks), AlignerConfig(steps=args.steps))
+    model = train_aligner(torch.cat(chunks), for_vlm(AlignerConfig(steps=args.steps), vlm))
     console.print(f"wrote {save_aligner(model, Path(args.out), vlm.identity)}")
     return 0

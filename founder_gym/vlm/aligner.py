@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -44,24 +44,31 @@ class AlignerConfig:
 
     Attributes:
         hidden_ratio: bottleneck width as a fraction of ``dim`` (GenRL: 512 -> 256 -> 512).
-        signal: weight of the clean embedding in the noised input.
+        signal: weight of the clean embedding in the noised input, in ``(0, 1]``; None:
+            the VLM's own (``VideoLanguageModel.aligner_signal``, set by :func:`for_vlm`).
+            The aligner is trained on noised clip embeddings and applied to text, so the
+            noise must reach as far from a clip as the VLM's prompts lie.
         steps: gradient steps.
         batch_size: embeddings per step.
         lr: Adam learning rate.
     """
 
     hidden_ratio: float = 0.5
-    # The aligner learns on noised clip embeddings and is applied to text embeddings, so its
-    # input noise must reach as far from a clip as a prompt lies. With the mini VLM
-    # mini-e6f1f95d8aa6afa5 a prompt sits at cosine 0.58 to its task's clips, but input noised
-    # at signal 0.5 stays at 0.71 to its clip: the cheetah stand prompt fell outside what the
-    # aligner had learnt and was sent to the wrong clips (its goal's -D correlated -0.12 with
-    # the stand reward; 0.995 at signal 0.1, with the held-out diagnostic unchanged, gain
-    # 0.337 vs 0.332; results/issue19/session23/aligner_signal.txt).
-    signal: float = 0.1
+    signal: float | None = None
     steps: int = 2000
     batch_size: int = 256
     lr: float = 1e-3
+
+    def __post_init__(self) -> None:
+        if self.signal is not None and not 0 < self.signal <= 1:
+            raise ValueError(f"AlignerConfig.signal must be in (0, 1] or None, got {self.signal}")
+
+
+def for_vlm(config: AlignerConfig, vlm: VideoLanguageModel) -> AlignerConfig:
+    """``config`` with an unset ``signal`` taken from ``vlm.aligner_signal``."""
+    if config.signal is not None:
+        return config
+    return replace(config, signal=vlm.aligner_signal)
 
 
 PRESETS: dict[str, AlignerConfig] = {
@@ -122,8 +129,13 @@ def train_aligner(
     seed: int = 0,
     progress: bool = True,
 ) -> Aligner:
-    """Train an aligner on ``(N, dim)`` video embeddings (L2-normalised)."""
+    """Train an aligner on ``(N, dim)`` video embeddings (L2-normalised); ``config.signal``
+    must be set (:func:`for_vlm`)."""
     config = config or AlignerConfig()
+    if config.signal is None:
+        raise ValueError(
+            "AlignerConfig.signal is None: set it, or take the VLM's with for_vlm(config, vlm)"
+        )
     if video_embeddings.ndim != 2 or len(video_embeddings) == 0:
         raise ValueError(
             f"video_embeddings must be a non-empty (N, dim) tensor, got {tuple(video_embeddings.shape)}"

@@ -43,11 +43,16 @@ class VideoLanguageModel(ABC):
         dim: embedding size.
         frames_per_clip: frames per video clip ``F``.
         device: torch device of the model.
+        aligner_signal: the weight of the clean clip embedding in the noised input a
+            text-to-video aligner for this VLM is trained on (``AlignerConfig.signal`` when
+            that is None). 0.5, GenRL's choice for its video foundation model, unless a
+            backend measured better.
     """
 
     name: str
     dim: int
     frames_per_clip: int
+    aligner_signal: float = 0.5
 
     def __init__(self, device: str | torch.device = "cpu", batch_size: int = DEFAULT_BATCH) -> None:
         if batch_size < 1:

@@ -214,6 +214,12 @@ class MiniVLM(VideoLanguageModel):
     """
 
     name = "mini"
+    # Measured with mini-e6f1f95d8aa6afa5 (results/issue19/session23, session24): a prompt
+    # lies at cosine 0.58 to its clips, farther than inputs noised at 0.5 (0.71) reach, and
+    # an aligner trained at 0.5 sent the cheetah stand prompt to the wrong clips (its goal's
+    # -D correlated -0.12 with the stand reward; 0.91 at 0.2, 0.995 at 0.1, with the
+    # held-out diagnostic unchanged), and the demo's FOUNDER stood at 0.01 instead of 0.78.
+    aligner_signal = 0.1
 
     def __init__(
         self, weights: str | Path | None = None, device: str = "cpu", batch_size: int = 64
