@@ -125,13 +125,12 @@ def alignment_loss(prediction: torch.Tensor, target: torch.Tensor) -> torch.Tens
 
 def train_aligner(
     video_embeddings: torch.Tensor,
-    config: AlignerConfig | None = None,
+    config: AlignerConfig,
     seed: int = 0,
     progress: bool = True,
 ) -> Aligner:
     """Train an aligner on ``(N, dim)`` video embeddings (L2-normalised); ``config.signal``
     must be set (:func:`for_vlm`)."""
-    config = config or AlignerConfig()
     if config.signal is None:
         raise ValueError(
             "AlignerConfig.signal is None: set it, or take the VLM's with for_vlm(config, vlm)"
