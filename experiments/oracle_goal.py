@@ -8,7 +8,8 @@ aligner). For each goal the script gives the Pearson correlation,
 over the chosen dataset episodes, between the per-episode mean of ``-D(z_t, goal)`` and the
 per-episode mean ground-truth reward (the ``Corr`` of ``reward-eval --dataset-episodes``),
 and, per source part of the dataset, the mean ``-D(z_t, Q(e_g))`` beside the mean
-ground-truth reward (``by_source``):
+ground-truth reward (``by_source``), and the same mean over step bins of each episode
+(``by_source_steps``: how far from the reset the reward starts to pay):
 
 - high with an oracle goal but low with ``Q(e_g)``: the temporal distance could pay the
   task, and the prompt's grounding is what misses;
@@ -25,6 +26,7 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 from pathlib import Path
 
@@ -43,6 +45,9 @@ from founder_gym.vlm.embed import load_embeddings
 from founder_gym.worldmodel.checkpoint import load_world_model, read_run_config
 from founder_gym.worldmodel.encode import encode_episodes
 from founder_gym.worldmodel.model import WorldModel
+
+# step bins of the per-source reward profile along an episode (``by_source_steps``)
+STEP_BINS = (0, 16, 32, 64, 96, 10_000)
 
 
 def posterior_features(wm: WorldModel, dataset: OfflineDataset, episode: int) -> torch.Tensor:
@@ -123,6 +128,25 @@ def main() -> None:
     }
     for part, row in by_source.items():
         print(json.dumps({"source": part, **row}))
+    # when along an episode the reward starts to pay: per source, the mean -D(z_t, Q(e_g))
+    # over steps [a, b) of each episode (a flat -1 near the reset gives the policy nothing
+    # to climb from the env's start state)
+    bins: dict[str, dict[str, list[float]]] = {}
+    for i, pseudo in zip(episodes, grounded_pseudo, strict=True):
+        source = dataset.source(i)
+        part = f"{source.get('policy')}/{source.get('task')}"
+        values = np.asarray(pseudo, np.float64)
+        for a, b in itertools.pairwise(STEP_BINS):
+            if a < len(values):
+                bins.setdefault(part, {}).setdefault(f"{a}-{b}", []).append(
+                    float(values[a:b].mean())
+                )
+    by_source_steps = {
+        part: {k: round(float(np.mean(v)), 3) for k, v in row.items()}
+        for part, row in sorted(bins.items())
+    }
+    for part, row in by_source_steps.items():
+        print(json.dumps({"source": part, "negD_by_steps": row}))
     record = {
         "run": args.run,
         "task": task,
@@ -134,6 +158,7 @@ def main() -> None:
         "rows": rows,
         "grounded_corr": rows[0]["corr"],
         "by_source": by_source,
+        "by_source_steps": by_source_steps,
         **{
             f"{k}_corr_{stat}": float(f(v))
             for k, v in by_kind.items()
