@@ -112,12 +112,22 @@ def main() -> None:
         print(json.dumps(rows[-1]))
     by_kind = {k: [r["corr"] for r in rows if r["kind"] == k] for k in ("oracle state", "Q(clip)")}
     # where the prompt's goal puts each part of the dataset: its mean -D(z_t, Q(e_g)) per
-    # source (policy/task) beside the mean ground-truth reward per step
+    # source (policy/task) beside the mean ground-truth reward per step,
+    # and when along an episode it starts to pay: the mean -D(z_t, Q(e_g)) over steps
+    # [a, b) of each episode (a flat -1 near the reset gives the policy nothing to climb
+    # from the env's start state)
     parts: dict[str, list[tuple[float, float]]] = {}
+    bins: dict[str, dict[str, list[float]]] = {}
     for i, r, pseudo in zip(episodes, true, grounded_pseudo, strict=True):
         source = dataset.source(i)
         part = f"{source.get('policy')}/{source.get('task')}"
         parts.setdefault(part, []).append((float(np.mean(r)), float(np.mean(pseudo))))
+        values = np.asarray(pseudo, np.float64)
+        for a, b in itertools.pairwise(STEP_BINS):
+            if a < len(values):
+                bins.setdefault(part, {}).setdefault(f"{a}-{b}", []).append(
+                    float(values[a:b].mean())
+                )
     by_source = {
         part: {
             "episodes": len(v),
@@ -128,19 +138,6 @@ def main() -> None:
     }
     for part, row in by_source.items():
         print(json.dumps({"source": part, **row}))
-    # when along an episode the reward starts to pay: per source, the mean -D(z_t, Q(e_g))
-    # over steps [a, b) of each episode (a flat -1 near the reset gives the policy nothing
-    # to climb from the env's start state)
-    bins: dict[str, dict[str, list[float]]] = {}
-    for i, pseudo in zip(episodes, grounded_pseudo, strict=True):
-        source = dataset.source(i)
-        part = f"{source.get('policy')}/{source.get('task')}"
-        values = np.asarray(pseudo, np.float64)
-        for a, b in itertools.pairwise(STEP_BINS):
-            if a < len(values):
-                bins.setdefault(part, {}).setdefault(f"{a}-{b}", []).append(
-                    float(values[a:b].mean())
-                )
     by_source_steps = {
         part: {k: round(float(np.mean(v)), 3) for k, v in row.items()}
         for part, row in sorted(bins.items())
