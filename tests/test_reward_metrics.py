@@ -129,3 +129,8 @@ def test_reward_eval_configs_and_table():
     table = to_markdown(result)
     assert "| FOUNDER | 0.50 | 1.00 |" in table  # Corr, then Regret@1 = 2 - 1
     assert "| GenRL | not scored: no connector |" in table and "| x | genrl | 0.500 |" in table
+    assert "undefined" not in table
+    result["trajectories"] = [{"true_mean": 0.0}, {"true_mean": 0.0}]
+    assert "ground-truth reward per step is 0.000: with no spread" in to_markdown(result)
+    result["trajectories"].append({"true_mean": 0.25})
+    assert "undefined" not in to_markdown(result)

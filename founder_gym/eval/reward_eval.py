@@ -352,6 +352,14 @@ def to_markdown(result: dict[str, Any]) -> str:
         lines.append(f"| {row['title']} | {cells} |")
     for name, why in result.get("skipped", {}).items():
         lines.append(f"| {METHODS[name].title} | not scored: {why} |" + " |" * 5)
+    truths = {round(t["true_mean"], 12) for t in result.get("trajectories", ())}
+    if len(truths) == 1:
+        lines += [
+            "",
+            f"Every trajectory's ground-truth reward per step is {truths.pop():.3f}: with no "
+            "spread to rank, Corr and Spearman are undefined (nan) and the other columns "
+            "say nothing about the rewards.",
+        ]
     if result["policies"]:
         lines += ["", "| Policy | Trained with | Mean true reward per step |", "|---|---|---:|"]
     for p in result["policies"]:
