@@ -39,6 +39,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from oracle_goal import STEP_BINS  # the step bins of oracle_goal.py's reward profile
 from tqdm import tqdm
 
 from founder_gym.agents import Founder
@@ -57,9 +58,6 @@ from founder_gym.methods.genrl_connector import genrl_reward
 from founder_gym.tasks import get_task
 from founder_gym.worldmodel.checkpoint import load_world_model, read_run_config
 from founder_gym.worldmodel.encode import encode_episodes
-
-# step bins of the per-source reward profile along an episode (as oracle_goal.py's)
-STEP_BINS = (0, 16, 32, 64, 96, 10_000)
 
 # what the experiment's run folder links from the study run (its pretrained stages)
 SHARED = ("wm", "wm-genrl", "founder.json")
@@ -154,10 +152,9 @@ def nearest_states(
     step along the episode and mean ground-truth reward (``pseudo``/``true``: per episode
     ``(T,)``)."""
     flat = [
-        (float(v), part, step, float(t[step]))
+        (float(v), part, step, float(truth[step]))
         for values, truth, part in zip(pseudo, true, sources, strict=True)
         for step, v in enumerate(values)
-        for t in (truth,)
     ]
     top = sorted(flat, reverse=True)[:count]
     parts: dict[str, int] = {}
