@@ -16,6 +16,7 @@ import torch
 from safetensors.torch import load_file, save_file
 from tqdm import tqdm
 
+from founder_gym.common.memory import release_freed_memory
 from founder_gym.data.dataset import OfflineDataset
 from founder_gym.data.storage import DATA_DIR, atomic_write_json
 from founder_gym.vlm.base import VideoLanguageModel, clip_indices
@@ -70,6 +71,7 @@ def embed_dataset(
             "episodes": episodes,
         }
         atomic_write_json(manifest_path, manifest)
+        release_freed_memory()  # else the heap grows about 50 MB an episode
     bar.close()
     return out, len(todo)
 

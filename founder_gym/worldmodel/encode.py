@@ -22,6 +22,7 @@ import torch
 from safetensors.torch import load_file, save_file
 from tqdm import tqdm
 
+from founder_gym.common.memory import release_freed_memory
 from founder_gym.common.run_layout import WorldModelRun
 from founder_gym.data.dataset import OfflineDataset
 from founder_gym.data.storage import atomic_write_json
@@ -131,6 +132,7 @@ def encode_dataset(
             manifest_path,
             {"weights": weights, "dataset": str(data.root.resolve()), "episodes": episodes},
         )
+        release_freed_memory()
     bar.close()
     return out, len(todo)
 
