@@ -289,3 +289,34 @@ def test_a_solo_job_that_may_start_is_not_starved_by_the_jobs_after_it(tmp_path,
     # "b" could have taken the free lane beside "a", but the solo job listed before it waits
     # for the lanes to empty, and "b" waits behind it
     assert started == ["a", "solo", "b"] and summary.ok
+
+
+def test_readme_gathers_every_studys_video_prompts_in_one_table(tmp_path):
+    from founder_gym.study.results import video_markdown
+
+    def cell(mean):
+        return {"mean": mean, "std": 0.0, "seeds": 2}
+
+    results = tmp_path / "results"
+    for domain, source, methods in (
+        ("walker", "cheetah-run", ["FOUNDER", "GenRL"]),
+        ("stickman", "walker-run", ["FOUNDER"]),
+    ):
+        row = {"video": source, "kind": "cross-embodiment", "source": source,
+               "target": f"{domain}-run", "cells": {m: cell(0.25) for m in methods}}  # fmt: skip
+        (results / domain).mkdir(parents=True)
+        table = {"methods": methods, "rows": [row]}
+        (results / domain / "video_prompts.json").write_text(json.dumps(table))
+    readme = tmp_path / "README.md"
+    readme.write_text("# x\n\n## Results\n\nintro\n\n## Layout\n")
+    assert update_readme(readme, results) == []  # no domain study.json: only the video table
+    text = readme.read_text()
+    block = text.split("<!-- study:cross-domain -->")[1].split("<!-- /study:cross-domain -->")[0]
+    assert text.index("<!-- study:cross-domain -->") < text.index("## Layout")
+    assert "| cross-embodiment | cheetah-run | walker-run | 0.25 +- 0.00 (2) | 0.25" in block
+    assert "| cross-embodiment | walker-run | stickman-run | 0.25 +- 0.00 (2) | - |" in block
+    gathered = json.loads((results / "cross-domain.json").read_text())
+    assert gathered["methods"] == ["FOUNDER", "GenRL"] and len(gathered["rows"]) == 2
+    assert (results / "cross-domain.md").read_text() == video_markdown(gathered) + "\n"
+    update_readme(readme, results)
+    assert readme.read_text() == text  # rewritten in place

@@ -36,6 +36,7 @@ from founder_gym.study.runner import JOBS_LOG, RunSummary
 README_BEGIN = "<!-- study:{domain} -->"
 README_END = "<!-- /study:{domain} -->"
 RESULTS_HEADING = "## Results"
+CROSS_DOMAIN = "cross-domain"  # the README block and results/ files of every video table
 
 
 def _commit() -> str | None:
@@ -233,7 +234,7 @@ def video_markdown(table: dict[str, Any]) -> str:
     for row in table["rows"]:
         cells = [
             "-" if c is None else f"{c['mean']:.2f} +- {c['std']:.2f} ({c['seeds']})"
-            for c in (row["cells"][m] for m in methods)
+            for c in (row["cells"].get(m) for m in methods)
         ]
         lines.append(
             f"| {row['kind']} | {row['video']} | {row['target']} | " + " | ".join(cells) + " |"
@@ -276,25 +277,64 @@ def readme_block(domain: str, results: Path) -> str:
     return "\n".join(lines)
 
 
+def cross_domain_table(results_root: str | Path) -> dict[str, Any] | None:
+    """Every domain study's video-prompt rows (``results_root/*/video_prompts.json``) in one
+    :func:`video_table`-shaped table (methods in first-seen order), or None when no study
+    prompted with videos."""
+    methods: list[str] = []
+    rows = []
+    for path in sorted(Path(results_root).glob("*/video_prompts.json")):
+        table = json.loads(path.read_text())
+        methods += [m for m in table["methods"] if m not in methods]
+        rows += table["rows"]
+    return {"methods": methods, "rows": rows} if rows else None
+
+
+def _put_block(text: str, name: str, block: str) -> str:
+    """``text`` with the README block ``name`` replaced by ``block``, or ``block`` added at
+    the end of the "Results" section (or of the text, under a new "Results" heading)."""
+    begin, end = README_BEGIN.format(domain=name), README_END.format(domain=name)
+    if begin in text and end in text:
+        head, rest = text.split(begin, 1)
+        return head + block + rest.split(end, 1)[1]
+    if RESULTS_HEADING in text:
+        head, rest = text.split(RESULTS_HEADING, 1)
+        nxt = rest.find("\n## ")
+        section, tail = (rest, "") if nxt < 0 else (rest[:nxt], rest[nxt:])
+        return head + RESULTS_HEADING + section.rstrip("\n") + "\n\n" + block + "\n" + tail
+    return text.rstrip("\n") + f"\n\n{RESULTS_HEADING}\n\n{block}\n"
+
+
 def update_readme(readme: str | Path, results_root: str | Path = "results") -> list[str]:
     """Rewrite each domain's block in ``readme`` from ``results_root/{domain}/`` (a domain
-    without a block gets one at the end of its "Results" section); returns the domains."""
+    without a block gets one at the end of its "Results" section), and the cross-domain
+    video table from every domain's (also written to ``results_root/cross-domain.md`` and
+    ``.json``); returns the domains."""
     readme, results_root = Path(readme), Path(results_root)
     text = readme.read_text()
     domains = sorted(p.parent.name for p in results_root.glob("*/study.json"))
     for domain in domains:
-        block = readme_block(domain, results_root / domain)
-        begin, end = README_BEGIN.format(domain=domain), README_END.format(domain=domain)
-        if begin in text and end in text:
-            head, rest = text.split(begin, 1)
-            text = head + block + rest.split(end, 1)[1]
-        elif RESULTS_HEADING in text:
-            head, rest = text.split(RESULTS_HEADING, 1)
-            nxt = rest.find("\n## ")
-            section, tail = (rest, "") if nxt < 0 else (rest[:nxt], rest[nxt:])
-            text = head + RESULTS_HEADING + section.rstrip("\n") + "\n\n" + block + "\n" + tail
-        else:
-            text = text.rstrip("\n") + f"\n\n{RESULTS_HEADING}\n\n{block}\n"
+        text = _put_block(text, domain, readme_block(domain, results_root / domain))
+    cross = cross_domain_table(results_root)
+    if cross is not None:
+        table = video_markdown(cross)
+        (results_root / f"{CROSS_DOMAIN}.json").write_text(json.dumps(cross, indent=2) + "\n")
+        (results_root / f"{CROSS_DOMAIN}.md").write_text(table + "\n")
+        sources = ", ".join(
+            f"`{p.parent.name}`" for p in sorted(results_root.glob("*/video_prompts.json"))
+        )
+        block = "\n".join(
+            [
+                README_BEGIN.format(domain=CROSS_DOMAIN),
+                "**Cross-domain video prompts** (normalized score of the policies prompted with"
+                " each video, mean +- std (seeds); `results/cross-domain.json`, gathered from"
+                f" the studies of {sources}).",
+                "",
+                table,
+                README_END.format(domain=CROSS_DOMAIN),
+            ]
+        )
+        text = _put_block(text, CROSS_DOMAIN, block)
     tmp = readme.with_name(f".{readme.name}.tmp")
     tmp.write_text(text)
     tmp.replace(readme)
