@@ -3,7 +3,7 @@
 PyTorch's CPU tensors of a few hundred kilobytes to a few megabytes come from glibc's heap.
 A stage that processes episode after episode (clip embeddings, world-model encodings) frees
 them every episode, but the heap stays fragmented and glibc does not return it: measured on
-the 103k-step stickman dataset, embedding grew the process by about 50 MB an episode, to a
+the 103k-step stickman dataset, embedding grew the process by 50 to 70 MiB an episode, to a
 15.6 GB peak over 206 episodes, while the live data never exceeded 1.7 GB
 (``benchmarks/stage_memory.py``). ``malloc_trim(0)`` after each episode keeps the process at
 its live size.

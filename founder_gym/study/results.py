@@ -279,15 +279,16 @@ def readme_block(domain: str, results: Path) -> str:
 
 def cross_domain_table(results_root: str | Path) -> dict[str, Any] | None:
     """Every domain study's video-prompt rows (``results_root/*/video_prompts.json``) in one
-    :func:`video_table`-shaped table (methods in first-seen order), or None when no study
-    prompted with videos."""
+    :func:`video_table`-shaped table (methods in first-seen order) with the ``domains`` it
+    gathered, or None when no study prompted with videos."""
     methods: list[str] = []
-    rows = []
+    rows, domains = [], []
     for path in sorted(Path(results_root).glob("*/video_prompts.json")):
         table = json.loads(path.read_text())
         methods += [m for m in table["methods"] if m not in methods]
         rows += table["rows"]
-    return {"methods": methods, "rows": rows} if rows else None
+        domains.append(path.parent.name)
+    return {"methods": methods, "rows": rows, "domains": domains} if rows else None
 
 
 def _put_block(text: str, name: str, block: str) -> str:
@@ -320,9 +321,7 @@ def update_readme(readme: str | Path, results_root: str | Path = "results") -> l
         table = video_markdown(cross)
         (results_root / f"{CROSS_DOMAIN}.json").write_text(json.dumps(cross, indent=2) + "\n")
         (results_root / f"{CROSS_DOMAIN}.md").write_text(table + "\n")
-        sources = ", ".join(
-            f"`{p.parent.name}`" for p in sorted(results_root.glob("*/video_prompts.json"))
-        )
+        sources = ", ".join(f"`{d}`" for d in cross["domains"])
         block = "\n".join(
             [
                 README_BEGIN.format(domain=CROSS_DOMAIN),
