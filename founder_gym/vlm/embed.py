@@ -71,7 +71,7 @@ def embed_dataset(
             "episodes": episodes,
         }
         atomic_write_json(manifest_path, manifest)
-        release_freed_memory()  # else the heap grows about 50 MB an episode
+        release_freed_memory()  # else the heap grows 50 to 70 MiB an episode
     bar.close()
     return out, len(todo)
 
