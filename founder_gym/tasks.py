@@ -134,6 +134,8 @@ TASKS: dict[str, TaskSpec] = _build_table()
 
 DMC_DOMAINS: tuple[str, ...] = ("cheetah", "walker", "stickman", "quadruped")
 OPTIONAL_DOMAINS: dict[str, str] = {"minedojo": "minedojo"}  # domain -> package it needs
+# Domains whose envs act in Discrete / MultiDiscrete spaces always (reach's default is Box).
+DISCRETE_ACTION_DOMAINS: tuple[str, ...] = ("crafter", "minedojo")
 
 
 def _strip_id(task_or_id: str) -> str:

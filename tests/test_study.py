@@ -80,6 +80,39 @@ def test_prompt_set_videos_prompt_founder_and_genrl_in_a_table_of_their_own(tmp_
         StudyConfig("cheetah", prompt_sets=("cross-time",))
 
 
+def test_a_discrete_action_study_runs_iql_in_place_of_td3_and_hilp(tmp_path):
+    config = study_preset("small", "crafter", dataset="D")
+    assert (config.td3_steps, config.hilp_steps, config.iql_steps) == (0, 0, 20_000)
+    jobs = plan_study(config, StudyLayout(tmp_path))
+    check_plan(jobs)
+    names = [j.name for j in jobs]
+    assert not any(n.startswith(("baseline td3", "baseline hilp")) for n in names)
+    iql = [j for j in jobs if j.name.startswith("baseline iql")]
+    assert len(iql) == 6 * 2 and not any(j.solo or j.after for j in iql)  # shares nothing
+    assert iql[0].done == (tmp_path / "agents" / "iql-crafter-hunt-cow-seed0" / "iql.json",)
+    assert "evaluate iql-crafter-hunt-cow-seed1 crafter-hunt-cow" in names
+    assert study_preset("paper", "crafter").iql_steps == 1_000_000
+    assert study_preset("small", "cheetah").iql_steps == 0  # continuous: TD3 and HILP
+    with pytest.raises(ValueError, match="need continuous actions and crafter's are discrete"):
+        study_preset("small", "crafter", td3_steps=300)
+
+
+def test_the_discrete_action_domains_are_those_whose_envs_act_discretely():
+    import gymnasium as gym
+
+    from founder_gym import registry  # noqa: F401  (registers the ids)
+    from founder_gym.tasks import DISCRETE_ACTION_DOMAINS
+
+    env = gym.make("founder/crafter-hunt-cow-v0")
+    assert (
+        isinstance(env.action_space, gym.spaces.Discrete) and "crafter" in DISCRETE_ACTION_DOMAINS
+    )
+    env.close()
+    env = gym.make("founder/reach-center-v0")
+    assert isinstance(env.action_space, gym.spaces.Box) and "reach" not in DISCRETE_ACTION_DOMAINS
+    env.close()
+
+
 def test_bad_study_configs_name_the_problem():
     cases = [
         ({"tasks": ("walker-run",)}, "not tasks of cheetah"),
@@ -88,6 +121,7 @@ def test_bad_study_configs_name_the_problem():
         ({"seeds": (0, 0)}, "distinct seeds"),
         ({"episodes": 0}, "episodes must be a positive int"),
         ({"td3_steps": -1}, "td3_steps must be an int >= 0"),
+        ({"iql_steps": 1.5}, "iql_steps must be an int >= 0"),
     ]
     for fields, message in cases:
         with pytest.raises(ValueError, match=message):
@@ -174,6 +208,9 @@ def _restore_a_lost_study(args, root, out, data, capsys):
 
     committed = json.loads((out / "study.json").read_text())
     assert committed["dataset_digest"]["steps"] == 600
+    # a study committed before a config field existed ran with its LATER_FIELDS value
+    assert committed["config"].pop("iql_steps") == 0
+    (out / "study.json").write_text(json.dumps(committed))
     assert (out / "evals" / "universal-seed0" / "agent.json").is_file()  # its metadata
     shutil.rmtree(root)
     capsys.readouterr()

@@ -19,6 +19,11 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-universal", action="store_true", help="leave out the universal policy")
     p.add_argument("--td3-steps", type=int, help="TD3's gradient steps (0: left out)")
     p.add_argument("--hilp-steps", type=int, help="HILP's gradient steps (0: left out)")
+    p.add_argument(
+        "--iql-steps",
+        type=int,
+        help="IQL's gradient steps (0: left out; the baseline of discrete-action domains)",
+    )
     p.add_argument("--seeds", nargs="+", type=int)
     p.add_argument("--episodes", type=int, help="evaluation episodes per agent and task")
     p.add_argument(
@@ -73,6 +78,7 @@ def _study(args: argparse.Namespace, console: Console) -> int:
         universal=False if args.no_universal else None,
         td3_steps=args.td3_steps,
         hilp_steps=args.hilp_steps,
+        iql_steps=args.iql_steps,
         seeds=tuple(args.seeds) if args.seeds else None,
         episodes=args.episodes,
         stage_steps=parse_stage_steps(args.stage_steps) if args.stage_steps else None,

@@ -6,7 +6,9 @@ family), then every method on every task with the paper's prompts, ``seeds`` see
 the universal policy zero-shot, the model-free baselines, and the random policy, all
 evaluated with ``episodes`` episodes of the task's ground-truth reward. Every method gets
 the same budgets: ``stage_steps`` for the model-based ones (one ``behavior`` budget), and
-``td3_steps`` / ``hilp_steps`` for the model-free ones.
+``td3_steps`` / ``hilp_steps`` for the model-free ones. TD3 and HILP need continuous actions;
+on a discrete-action domain (Crafter, MineDojo) the model-free baseline is the paper's
+Minecraft one, IQL on clip embeddings with the prompt-probability reward (``iql_steps``).
 
 Presets: ``tiny`` (the toy task in tests, seconds to minutes), ``small`` (2 CPU cores: a
 domain in about 8-10 core-hours, resumable across sessions), ``paper`` (the paper's budgets, for a GPU).
@@ -18,7 +20,7 @@ import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from founder_gym.tasks import tasks_of_domain
+from founder_gym.tasks import DISCRETE_ACTION_DOMAINS, tasks_of_domain
 
 # The paper's model-based methods (founder_gym.methods names), FOUNDER first.
 PAPER_METHODS: tuple[str, ...] = ("temporal_distance", "cosine", "wm_clip", "genrl", "genrl_tempd")
@@ -40,7 +42,10 @@ class StudyConfig:
         tasks: task names (``cheetah-run``); empty: :func:`default_tasks`.
         methods: model-based reward methods (``founder_gym.methods`` names).
         universal: also the universal policy, zero-shot on every task.
-        td3_steps, hilp_steps: model-free baselines' gradient steps (0: left out).
+        td3_steps, hilp_steps: model-free baselines' gradient steps (0: left out; both 0 on a
+            domain of :data:`~founder_gym.tasks.DISCRETE_ACTION_DOMAINS`).
+        iql_steps: gradient steps of IQL on clip embeddings (0: left out), the paper's
+            baseline for discrete actions.
         seeds: seeds of every learnt agent.
         episodes: evaluation episodes per agent and task (env seeds ``0 .. episodes-1``).
         preset: FOUNDER's and the baselines' network preset (``tiny``, ``small``, ``paper``).
@@ -66,6 +71,7 @@ class StudyConfig:
     # DrQ-v2 encoder; the demo's TD3 measurement): 300 steps is about 10 min an agent.
     td3_steps: int = 300
     hilp_steps: int = 300
+    iql_steps: int = 0
     seeds: tuple[int, ...] = (0, 1)
     episodes: int = 10
     preset: str = "small"
@@ -107,13 +113,20 @@ class StudyConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f"StudyConfig.{name} must be a positive int, got {value!r}")
-        for name in ("td3_steps", "hilp_steps"):
+        for name in ("td3_steps", "hilp_steps", "iql_steps"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 0:
                 raise ValueError(f"StudyConfig.{name} must be an int >= 0, got {value!r}")
+        if self.domain in DISCRETE_ACTION_DOMAINS and (self.td3_steps or self.hilp_steps):
+            raise ValueError(
+                f"TD3 and HILP need continuous actions and {self.domain}'s are discrete: "
+                f"td3_steps and hilp_steps must be 0, got {self.td3_steps} and "
+                f"{self.hilp_steps} (iql_steps runs IQL, the discrete-action baseline)"
+            )
         if not self.seeds or len(set(self.seeds)) != len(self.seeds):
             raise ValueError(f"StudyConfig.seeds must be distinct seeds, got {self.seeds}")
-        if not (self.methods or self.universal or self.td3_steps or self.hilp_steps):
+        baselines = self.td3_steps or self.hilp_steps or self.iql_steps
+        if not (self.methods or self.universal or baselines):
             raise ValueError("the study has no method: give methods, universal or baselines")
 
     @property
@@ -170,9 +183,19 @@ PRESETS: dict[str, dict] = {
 }
 
 
+# A discrete-action domain's model-free baseline per preset: IQL in place of TD3 and HILP.
+# At the small preset 20000 IQL steps (about 34 steps/s on one contended core, clip
+# embeddings through 256-wide MLPs) take about 10 min, a TD3 agent's 300 steps' wall time.
+DISCRETE_PRESETS: dict[str, dict] = {
+    "tiny": {"td3_steps": 0, "hilp_steps": 0},
+    "small": {"td3_steps": 0, "hilp_steps": 0, "iql_steps": 20_000},
+    "paper": {"td3_steps": 0, "hilp_steps": 0, "iql_steps": 1_000_000},
+}
+
+
 def study_preset(name: str, domain: str, **overrides: object) -> StudyConfig:
     """The study of ``domain`` at preset ``name`` with the fields of ``overrides`` that are
-    not None replaced.
+    not None replaced (on a discrete-action domain, IQL in place of TD3 and HILP).
 
     Raises:
         ValueError: an unknown preset or field, or a bad value (see :class:`StudyConfig`).
@@ -184,4 +207,5 @@ def study_preset(name: str, domain: str, **overrides: object) -> StudyConfig:
     unknown = sorted(set(given) - known)
     if unknown:
         raise ValueError(f"unknown study options {unknown}; known: {', '.join(sorted(known))}")
-    return StudyConfig(domain, **{**PRESETS[name], **given})
+    discrete = DISCRETE_PRESETS[name] if domain in DISCRETE_ACTION_DOMAINS else {}
+    return StudyConfig(domain, **{**PRESETS[name], **discrete, **given})

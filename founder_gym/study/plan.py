@@ -14,7 +14,8 @@ alone with every core, after the first of the method before it (the first trains
 stages, each method's first what only it needs: GenRL's own world model and connector,
 WM-CLIP's reverse map); every other agent runs side by side with the others, one thread
 each, and each agent's evaluation after it. Then the universal policy, TD3 and HILP (the
-first HILP agent alone before the others: its pretraining is shared), and the report
+first HILP agent alone before the others: its pretraining is shared) or, on a
+discrete-action domain, IQL, and the report
 (``ROOT/run/report.html``) at the end.
 """
 
@@ -184,7 +185,8 @@ def plan_study(config: StudyConfig, layout: StudyLayout) -> list[Job]:
             if alone:
                 chain = (name,)
             jobs += [_eval_job(out, t, config.episodes, name) for t in config.task_names]
-    for kind, steps in (("td3", config.td3_steps), ("hilp", config.hilp_steps)):
+    baselines = (("td3", config.td3_steps), ("hilp", config.hilp_steps), ("iql", config.iql_steps))
+    for kind, steps in baselines:
         if not steps:
             continue
         first = None
@@ -208,9 +210,9 @@ def plan_study(config: StudyConfig, layout: StudyLayout) -> list[Job]:
                 )
                 if kind == "hilp":
                     argv = (*argv, "--pretrain-dir", str(layout.hilp))
-                waits = start if first is None or kind == "td3" else (first,)
-                # HILP's first agent trains the shared pretraining with every core; TD3
-                # shares nothing, so no TD3 agent waits for the other lanes to empty
+                waits = start if first is None or kind != "hilp" else (first,)
+                # HILP's first agent trains the shared pretraining with every core; TD3 and
+                # IQL share nothing, so none of their agents waits for the lanes to empty
                 solo = first is None and kind == "hilp"
                 jobs.append(Job(name, argv, (out / f"{kind}.json",), waits, solo=solo))
                 jobs.append(_eval_job(out, task, config.episodes, name))

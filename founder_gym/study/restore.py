@@ -43,6 +43,9 @@ class RestoreError(ValueError):
 
 # StudyConfig fields that change how a study runs, not what it computes
 RUN_ONLY = ("jobs", "workers")
+# StudyConfig fields added after results were committed, with the value those studies ran
+# with (a committed config without the field ran with it)
+LATER_FIELDS: dict[str, Any] = {"iql_steps": 0}
 
 
 @dataclass
@@ -85,7 +88,8 @@ def study_vlm(config: StudyConfig) -> str:
 def _check_same_study(config: StudyConfig, committed: dict[str, Any], where: Path) -> None:
     as_json = json.loads(json.dumps(config.to_json()))  # tuples as the lists committed
     ours = {k: v for k, v in as_json.items() if k not in RUN_ONLY}
-    theirs = {k: v for k, v in committed.get("config", {}).items() if k not in RUN_ONLY}
+    committed_config = {**LATER_FIELDS, **committed.get("config", {})}
+    theirs = {k: v for k, v in committed_config.items() if k not in RUN_ONLY}
     differ = sorted(k for k in set(ours) | set(theirs) if ours.get(k) != theirs.get(k))
     if differ:
         shown = {k: (theirs.get(k), ours.get(k)) for k in differ}
