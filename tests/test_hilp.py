@@ -15,7 +15,7 @@ import pytest
 import torch
 
 from founder_gym.agents.kinds import load_agent, method_of
-from founder_gym.baselines.hilp import HILP
+from founder_gym.baselines.hilp import HILP, ridge_solution
 from founder_gym.baselines.hilp_nets import PRESETS, preset
 from founder_gym.baselines.hilp_pretrain import pretrain
 from founder_gym.baselines.hilp_sampler import TransitionSampler
@@ -162,6 +162,8 @@ def test_bad_inputs_raise_clear_errors(hilp_run, tmp_path):
         preset("tiny", intrinsic_reward="next")
     with pytest.raises(ValueError, match="actor_loss"):
         preset("tiny", actor_loss="sac")
+    with pytest.raises(ValueError, match=r"inference_ridge must be >= 0, got -0\.1"):
+        preset("tiny", inference_ridge=-0.1)
     with pytest.raises(RuntimeError, match="no policy yet"):
         HILP("reach", vlm=vlm).predict(np.zeros((64, 64, 3), np.uint8))
 
@@ -205,3 +207,17 @@ def test_regressed_latents_lie_on_the_sphere_under_bf16_autocast():
     assert z.shape == (32, config.latent_dim) and z.dtype == torch.float32
     radius = torch.full((32,), config.latent_dim**0.5)
     assert torch.allclose(z.norm(dim=-1), radius, atol=1e-4)
+
+
+def test_the_latent_ridge_keeps_off_the_directions_phi_barely_spans():
+    """Features with one direction of tiny variance that carries a little of the reward: the
+    plain fit weights it most, the ridge keeps the latent on the wide directions."""
+    g = torch.Generator().manual_seed(0)
+    phi = torch.randn(2000, 3, generator=g, dtype=torch.float64) * torch.tensor([1.0, 1.0, 0.01])
+    r = phi[:, 0] + 0.5 * phi[:, 1] + 0.05 * phi[:, 2] / 0.01
+    plain = ridge_solution(phi, r, 0.0)
+    assert torch.allclose(plain, torch.linalg.lstsq(phi, r[:, None]).solution[:, 0])
+    assert plain.abs().argmax() == 2  # 5.0 on the narrow direction
+    ridged = ridge_solution(phi, r, 0.1)
+    assert ridged.abs().argmax() == 0 and ridged[2].abs() < 0.1 * ridged[0].abs()
+    np.testing.assert_allclose(ridged[1] / ridged[0], 0.5, rtol=0.05)  # wide ratio kept

@@ -7,7 +7,8 @@ once, in a folder keyed by the dataset (reused, or resumed, by every later promp
 prompt it labels dataset transitions with TD3's VLM reward (:func:`vlm_rewards`: the cosine
 of the prompt's embedding and the clip ending at each step), infers the task latent
 zero-shot by least squares, ``z* = argmin_z E[(r - phi(s')^T z)^2]`` (``phi(s') - phi(s)``
-with ``feature_type="diff"``), scaled onto the sphere, and acts with ``pi(a | s, z*)``.
+with ``feature_type="diff"``; a ridge with ``HILPConfig.inference_ridge``), scaled onto the
+sphere, and acts with ``pi(a | s, z*)``.
 
 An agent folder holds ``hilp.json`` (prompt, latent, config, pretraining it came from) and
 ``hilp.safetensors`` (the pretrained networks), so it loads without its pretraining folder.
@@ -36,6 +37,18 @@ CONFIG_FILE = "hilp.json"
 WEIGHTS_FILE = "hilp.safetensors"
 # Transitions encoded at once when inferring the task latent.
 ENCODE_CHUNK = 256
+
+
+def ridge_solution(phi: torch.Tensor, r: torch.Tensor, ridge: float) -> torch.Tensor:
+    """``z`` ``(d,)`` minimising ``mean((r - phi z)^2) + ridge * lambda_max * ||z||^2`` for
+    features ``phi`` ``(N, d)`` and rewards ``r`` ``(N,)``, where ``lambda_max`` is the
+    largest eigenvalue of ``phi^T phi / N`` (``ridge`` 0: least squares)."""
+    if ridge == 0:
+        return torch.linalg.lstsq(phi, r[:, None]).solution[:, 0]
+    moment = phi.T @ phi / len(phi)
+    damping = ridge * torch.linalg.eigvalsh(moment)[-1].clamp_min(1e-12)
+    eye = torch.eye(len(moment), dtype=moment.dtype)
+    return torch.linalg.solve(moment + damping * eye, phi.T @ r / len(phi))
 
 
 class HILP(PromptedBaseline):
@@ -124,7 +137,7 @@ class HILP(PromptedBaseline):
         self, data: OfflineDataset, rewards: list[np.ndarray]
     ) -> tuple[torch.Tensor, float]:
         """The task latent ``(d,)`` of per-episode rewards ``(N + 1,)`` (entry ``t`` rewards
-        arriving at step ``t``) by least squares over ``inference_samples`` transitions, and
+        arriving at step ``t``) by (ridge) least squares over ``inference_samples`` transitions, and
         the fit's R^2 (the share of the rewards' variance the linear reward explains)."""
         if self.nets is None:
             raise RuntimeError("no pretrained HILP yet: call learn(...) or HILP.load(...)")
@@ -141,7 +154,7 @@ class HILP(PromptedBaseline):
                 torch.tensor([rewards[int(a)][int(b) + 1] for a, b in zip(e, t, strict=True)])
             )
         phi, r = torch.cat(features).double(), torch.cat(targets).double()
-        z = torch.linalg.lstsq(phi, r[:, None]).solution[:, 0]
+        z = ridge_solution(phi, r, c.inference_ridge)
         residual = (r - phi @ z).pow(2).mean() / r.var().clamp_min(1e-12)
         return to_sphere(z.float()), float(1.0 - residual)
 

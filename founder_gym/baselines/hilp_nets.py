@@ -73,6 +73,10 @@ class HILPConfig:
         bc_alpha: add TD3+BC's behaviour cloning with this alpha (``None``: plain DDPG, as
             HILP's code).
         inference_samples: reward-labelled transitions of the task-latent regression.
+        inference_ridge: ridge of that regression, as a share of the largest eigenvalue of
+            the features' second moment (0: plain least squares, as HILP's code). A ridge
+            keeps the latent off the directions in which ``phi`` barely varies, which the
+            plain fit can weight heavily and the policy cannot act on.
         checkpoint_every: pretraining steps between resumable checkpoints.
         log_every: pretraining steps between TensorBoard records.
         seed: seed.
@@ -107,6 +111,7 @@ class HILPConfig:
     awr_max_weight: float = 100.0
     bc_alpha: float | None = None
     inference_samples: int = 10_000
+    inference_ridge: float = 0.0
     checkpoint_every: int = 1000
     log_every: int = 50
     seed: int = 0
@@ -144,6 +149,10 @@ class HILPConfig:
                 raise ValueError(
                     f"HILPConfig.{name} must be in [0, 1], got {getattr(self, name)!r}"
                 )
+        if not math.isfinite(self.inference_ridge) or self.inference_ridge < 0:
+            raise ValueError(
+                f"HILPConfig.inference_ridge must be >= 0, got {self.inference_ridge!r}"
+            )
         if self.pad < 0 or self.policy_noise < 0 or self.noise_clip < 0:
             raise ValueError(
                 "HILPConfig.pad, policy_noise and noise_clip must be >= 0, got "
@@ -169,6 +178,10 @@ PRESETS: dict[str, HILPConfig] = {
     # (DDPG's tanh actor saturated before its critic ranked actions on the toy task).
     # 1600 steps: at 800 the prompted latent's policy beat random on the AVX2 CPU but not
     # on an AVX-512 one (final distance 1.08 against random's 1.30, same code and seed).
+    # A ridge on the latent regression: the plain fit put 90-99.8% of the latent on the
+    # directions of phi with variance under 1% of the largest, where the policy does not
+    # act; it beat random (the test's 0.7x) on 4 of 9 seed and step pairs, a ridge of 0.1 on
+    # 15 of 18 and one of 1.0 on 17 of 18 (results/issue19/session29).
     "tiny": HILPConfig(
         frames=1,
         steps=1600,
@@ -187,6 +200,7 @@ PRESETS: dict[str, HILPConfig] = {
         policy_updates=4,
         actor_loss="awr",
         inference_samples=1500,
+        inference_ridge=1.0,
         checkpoint_every=200,
     ),
     "small": HILPConfig(),

@@ -53,7 +53,14 @@ from founder_gym.data.storage import DatasetError
 RUNS_ROOT = Path("runs") / "hilp"
 # Fields that may change between a pretraining and its resumption (they do not change what
 # is trained): the step budget, the checkpoint and log cadence, inference and precision.
-RESUMABLE_FIELDS = ("steps", "checkpoint_every", "log_every", "inference_samples", "precision")
+RESUMABLE_FIELDS = (
+    "steps",
+    "checkpoint_every",
+    "log_every",
+    "inference_samples",
+    "inference_ridge",
+    "precision",
+)
 # An agent of another seed reuses the pretraining (as FOUNDER's agents share theirs): its seed
 # seeds its task-latent inference, and the pretraining keeps the seed it was started with.
 SHARED_FIELDS = ("seed",)
