@@ -27,15 +27,10 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from oracle_goal import grounded_reward, posterior_features
 
-from founder_gym.agents import Founder
-from founder_gym.common.run_layout import RunLayout
-from founder_gym.data.dataset import OfflineDataset
-from founder_gym.eval.reward_eval import MethodReward, method_rewards, score_trajectory
-from founder_gym.grounding.states import state_features
+from founder_gym.eval.reward_eval import MethodReward, score_trajectory
 from founder_gym.tasks import get_task
-from founder_gym.worldmodel.checkpoint import load_world_model, read_run_config
-from founder_gym.worldmodel.encode import encode_episodes
 
 KINDS = ("near", "same episode", "rewarded elsewhere", "other episodes")
 
@@ -50,30 +45,14 @@ def main() -> None:
     parser.add_argument("--out", required=True, help="JSON record")
     args = parser.parse_args()
     torch.set_grad_enabled(False)
-    layout = RunLayout(args.run)
-    wm = load_world_model(layout.wm.root)
-    dataset = OfflineDataset(read_run_config(layout.wm.root)["dataset"]["root"])
     task = get_task(args.task)
-    agent = Founder(dataset.domain, run_dir=args.run)
-    (grounded,), skipped = method_rewards(
-        args.run,
-        {"founder": wm},
-        agent.goal_embedding(task.prompt),
-        agent.vlm.identity,
-        agent.config(wm.config.image_size).behavior,
-        ["temporal_distance"],
-    )
-    if skipped:
-        raise SystemExit(f"{args.run}: FOUNDER's reward is not trained: {skipped}")
+    wm, dataset, _, grounded = grounded_reward(args.run, task.prompt)
     key = f"reward/{task.name}"
     rewards = [np.asarray(dataset.privileged(i)[key], np.float64) for i in range(len(dataset))]
     chosen = [int(i) for i in np.argsort([r.sum() for r in rewards])[::-1][: args.episodes]]
     if rewards[chosen[0]].sum() <= 0:
         raise SystemExit(f"no episode of {dataset.root} earns {key}")
-    feats = {}
-    for i in chosen:
-        states = encode_episodes(wm, dataset, [i])[0]
-        feats[i] = state_features(states["deter"], states["probs"].float(), sample=False)
+    feats = {i: posterior_features(wm, dataset, i) for i in chosen}
     paid = {i: np.flatnonzero(rewards[i] > 0) for i in chosen}
     means: dict[str, list[float]] = {k: [] for k in KINDS}
     for i in chosen:

@@ -56,6 +56,27 @@ def posterior_features(wm: WorldModel, dataset: OfflineDataset, episode: int) ->
     return state_features(states["deter"], states["probs"].float(), sample=False)
 
 
+def grounded_reward(
+    run: str, prompt: str
+) -> tuple[WorldModel, OfflineDataset, Founder, MethodReward]:
+    """A pretrained FOUNDER run's world model, its dataset, the agent over the run, and the
+    temporal-distance reward toward ``prompt``'s goal ``Q(e_g)``."""
+    wm = load_world_model(RunLayout(run).wm.root)
+    dataset = OfflineDataset(read_run_config(RunLayout(run).wm.root)["dataset"]["root"])
+    agent = Founder(dataset.domain, run_dir=run)
+    (grounded,), skipped = method_rewards(
+        run,
+        {"founder": wm},
+        agent.goal_embedding(prompt),
+        agent.vlm.identity,
+        agent.config(wm.config.image_size).behavior,
+        ["temporal_distance"],
+    )
+    if skipped:
+        raise SystemExit(f"{run}: FOUNDER's reward is not trained: {skipped}")
+    return wm, dataset, agent, grounded
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--run", required=True, help="a pretrained FOUNDER run")
@@ -68,21 +89,9 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_grad_enabled(False)
     layout = RunLayout(args.run)
-    wm = load_world_model(layout.wm.root)
-    dataset = OfflineDataset(read_run_config(layout.wm.root)["dataset"]["root"])
     task = get_task(args.task).name
     prompt = args.prompt or get_task(task).prompt
-    agent = Founder(dataset.domain, run_dir=args.run)
-    (grounded,), skipped = method_rewards(
-        args.run,
-        {"founder": wm},
-        agent.goal_embedding(prompt),
-        agent.vlm.identity,
-        agent.config(wm.config.image_size).behavior,
-        ["temporal_distance"],
-    )
-    if skipped:
-        raise SystemExit(f"{args.run}: FOUNDER's reward is not trained: {skipped}")
+    wm, dataset, agent, grounded = grounded_reward(args.run, prompt)
     episodes = list(range(args.every - 1, len(dataset), args.every))
     key = f"reward/{task}"
     returns = [float(np.sum(dataset.privileged(i)[key])) for i in range(len(dataset))]
