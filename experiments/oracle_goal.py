@@ -61,8 +61,9 @@ def grounded_reward(
 ) -> tuple[WorldModel, OfflineDataset, Founder, MethodReward]:
     """A pretrained FOUNDER run's world model, its dataset, the agent over the run, and the
     temporal-distance reward toward ``prompt``'s goal ``Q(e_g)``."""
-    wm = load_world_model(RunLayout(run).wm.root)
-    dataset = OfflineDataset(read_run_config(RunLayout(run).wm.root)["dataset"]["root"])
+    wm_root = RunLayout(run).wm.root
+    wm = load_world_model(wm_root)
+    dataset = OfflineDataset(read_run_config(wm_root)["dataset"]["root"])
     agent = Founder(dataset.domain, run_dir=run)
     (grounded,), skipped = method_rewards(
         run,
