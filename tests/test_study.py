@@ -12,7 +12,14 @@ from founder_gym.cli.main import main
 from founder_gym.data.collect import collect
 from founder_gym.data.recipes import Part
 from founder_gym.study.config import StudyConfig, default_tasks, study_preset
-from founder_gym.study.plan import Job, StudyLayout, check_plan, plan_study
+from founder_gym.study.plan import (
+    Job,
+    SelectionError,
+    StudyLayout,
+    check_plan,
+    plan_study,
+    select_jobs,
+)
 from founder_gym.study.results import update_readme
 from founder_gym.vlm.mini import mini_identity
 
@@ -47,6 +54,17 @@ def test_a_cheetah_study_plans_every_method_task_and_seed(tmp_path):
     run_agents = {f"learn {m} cheetah-run seed{s}" for m in config.methods for s in (0, 1)}
     assert set(by_name["reward-eval cheetah-run"].after) == run_agents
     assert names.index("reward-eval cheetah-run") < names.index("learn genrl cheetah-flip seed0")
+    # --only: the jobs named, with every job they wait for, in the plan's order
+    chosen = [j.name for j in select_jobs(jobs, ("hilp cheetah-run",))]
+    assert chosen == ["collect", "baseline hilp cheetah-stand seed0",
+                      "baseline hilp cheetah-run seed0", "baseline hilp cheetah-run seed1"]  # fmt: skip
+    chosen = select_jobs(jobs, ("evaluate genrl_tempd-cheetah-flip-seed1",))
+    assert [j.name for j in chosen][-3:] == [
+        "learn genrl_tempd cheetah-stand seed0", "learn genrl_tempd cheetah-flip seed1",
+        "evaluate genrl_tempd-cheetah-flip-seed1 cheetah-flip"]  # fmt: skip
+    assert {j.name for j in chosen} >= set(firsts)  # each first waits for the one before
+    with pytest.raises(SelectionError, match="'dqn' matches no job"):
+        select_jobs(jobs, ("td3", "dqn"))
     given = plan_study(study_preset("small", "cheetah", dataset="D"), StudyLayout(tmp_path))
     assert "collect" not in [j.name for j in given]
     assert default_tasks("kitchen") == tuple(f"kitchen-{t}" for t in
@@ -197,6 +215,18 @@ def test_a_tiny_reach_study_runs_resumes_and_writes_its_results(tmp_path, capsys
     assert "random" not in json.loads((out / "comparison.json").read_text())["methods"]
     update_readme(readme, tmp_path / "results")
     assert "Partial: 1 job still to run" in readme.read_text()
+    # --only runs the jobs it names (and those they wait for), then writes every result
+    capsys.readouterr()
+    assert main([*args, "--only", "random"]) == 0
+    ran = [json.loads(line) for line in (root / "jobs.jsonl").read_text().splitlines()]
+    assert {e["job"]: e["status"] for e in ran[-2:]} == {
+        "baseline random": "kept", "evaluate random reach-top-left": "ran"}  # fmt: skip
+    study = json.loads((out / "study.json").read_text())
+    assert not study["incomplete"]["pending"] and "--only" not in study["command"]
+    assert "random" in json.loads((out / "comparison.json").read_text())["methods"]
+    capsys.readouterr()
+    assert main([*args, "--only", "td3"]) == 2  # this study has no TD3 agent
+    assert "'td3' matches no job" in capsys.readouterr().out.replace("\n", " ")
     _restore_a_lost_study(args, root, out, data, capsys)
 
 
@@ -216,14 +246,14 @@ def _restore_a_lost_study(args, root, out, data, capsys):
     capsys.readouterr()
     assert main([*args, "--restore", "--report"]) == 0
     said = capsys.readouterr().out
-    assert "restored 1 agents" in said and "trains shared stages alone" in said, said
+    assert "restored 2 agents" in said and "trains shared stages alone" in said, said
     assert main([*args, "--plan"]) == 0
     plan = dict(line.split("] ", 1)[::-1] for line in capsys.readouterr().out.splitlines())
     assert plan["learn universal seed0"] == "[done"
     assert plan["evaluate universal-seed0 reach-top-left"] == "[done"
     assert plan["learn temporal_distance reach-top-left seed0"] == "[solo"
     study = json.loads((out / "study.json").read_text())
-    assert study["restored"] == ["universal-seed0"]
+    assert sorted(study["restored"]) == ["random", "universal-seed0"]
     assert "learn universal seed0" in study["wall_seconds"]["jobs"]  # its committed time
     assert "FOUNDER (universal)" in json.loads((out / "comparison.json").read_text())["methods"]
     # an agent made with another VLM than the study's is trained again, not restored
@@ -234,7 +264,7 @@ def _restore_a_lost_study(args, root, out, data, capsys):
     capsys.readouterr()
     assert main([*args, "--restore", "--report"]) == 0
     said = capsys.readouterr().out
-    assert "restored 0 agents" in said and "made with VLM mini-0000" in said, said
+    assert "restored 1 agents" in said and "made with VLM mini-0000" in said, said  # random
     # another config or another dataset's content is refused, naming it
     assert main([*args, "--episodes", "3", "--restore", "--report"]) == 2
     assert "['episodes']" in capsys.readouterr().out

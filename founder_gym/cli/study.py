@@ -47,6 +47,13 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         help="first copy the agents committed in --out back into a study folder that lost "
         "them (same config and dataset content; their jobs are then done)",
     )
+    p.add_argument(
+        "--only",
+        nargs="+",
+        metavar="TEXT",
+        help="run only the jobs whose names contain one of these (e.g. td3 hilp random), "
+        "with the jobs they wait for; the results are still written from every job done",
+    )
     p.add_argument("--plan", action="store_true", help="print the jobs and what is done; run none")
     p.add_argument(
         "--report",
@@ -67,7 +74,7 @@ def _study(args: argparse.Namespace, console: Console) -> int:
     from founder_gym.cli.agents import parse_stage_steps
     from founder_gym.study import run_study
     from founder_gym.study.config import study_preset
-    from founder_gym.study.plan import StudyLayout, plan_study
+    from founder_gym.study.plan import SelectionError, StudyLayout, plan_study, select_jobs
     from founder_gym.study.restore import RestoreError
 
     config = study_preset(
@@ -90,7 +97,13 @@ def _study(args: argparse.Namespace, console: Console) -> int:
     )
     if args.plan:
         layout = StudyLayout(Path(args.root) if args.root else Path("runs/study") / args.domain)
-        for job in plan_study(config, layout):
+        jobs = plan_study(config, layout)
+        try:
+            jobs = select_jobs(jobs, tuple(args.only)) if args.only else jobs
+        except SelectionError as error:
+            console.print(f"[red]{error}[/red]", highlight=False)
+            return 2
+        for job in jobs:
             mark = (
                 "done"
                 if job.is_done()
@@ -101,8 +114,7 @@ def _study(args: argparse.Namespace, console: Console) -> int:
             console.print(f"[{mark}] {job.name}", markup=False, highlight=False)
         return 0
     # the command that runs (or continues) the study, also when this call only reports
-    dropped = ("--report", "--restore")
-    command = "founder-gym " + " ".join(shlex.quote(a) for a in args.argv if a not in dropped)
+    command = "founder-gym " + " ".join(shlex.quote(a) for a in _study_argv(args.argv))
     say = lambda line: console.print(line, markup=False, highlight=False)  # noqa: E731
     try:
         summary, results = run_study(
@@ -113,9 +125,13 @@ def _study(args: argparse.Namespace, console: Console) -> int:
             run=not args.report,
             restore=args.restore,
             say=say,
+            only=tuple(args.only or ()),
         )
     except RestoreError as error:
         console.print(f"[red]cannot restore: {error}[/red]")
+        return 2
+    except SelectionError as error:
+        console.print(f"[red]{error}[/red]", highlight=False)
         return 2
     if args.report:
         console.print(f"wrote {results} from the jobs done so far; ran none")
@@ -130,6 +146,22 @@ def _study(args: argparse.Namespace, console: Console) -> int:
         )
         return 1
     return 0
+
+
+def _study_argv(argv: list[str]) -> list[str]:
+    """``argv`` without ``--report``, ``--restore`` and ``--only`` (with its values): the
+    command that runs or continues the whole study."""
+    kept, skipping = [], False
+    for arg in argv:
+        if arg == "--only" or arg.startswith("--only="):
+            skipping = arg == "--only"
+        elif skipping and not arg.startswith("--"):
+            continue
+        else:
+            skipping = False
+            if arg not in ("--report", "--restore"):
+                kept.append(arg)
+    return kept
 
 
 def _tables(args: argparse.Namespace, console: Console) -> int:

@@ -16,7 +16,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from founder_gym.study.config import StudyConfig
-from founder_gym.study.plan import StudyLayout, plan_study
+from founder_gym.study.plan import StudyLayout, plan_study, select_jobs
 from founder_gym.study.restore import describe, restore_results
 from founder_gym.study.results import write_results
 from founder_gym.study.runner import RunSummary, run_jobs
@@ -31,6 +31,7 @@ def run_study(
     run: bool = True,
     restore: bool = False,
     say: Callable[[str], None] = print,
+    only: tuple[str, ...] = (),
 ) -> tuple[RunSummary, Path]:
     """Run (or continue) ``config``'s study in ``root`` (default ``runs/study/{domain}``) and
     write its results to ``out`` (default ``results/{domain}``).
@@ -39,17 +40,18 @@ def run_study(
     ``study.json`` lists the others as pending (a study that spans sessions, reported
     between them). With ``restore=True`` the agents committed in ``out`` are first copied
     back into a study folder that lost them (:func:`~.restore.restore_results`; ``say``
-    gets one line on it)."""
+    gets one line on it). With ``only`` just the jobs whose names contain one of its
+    strings run, with the jobs they wait for (:func:`~.plan.select_jobs`); the results are
+    written from every job done, as with ``run=False``."""
     layout = StudyLayout(Path(root) if root else Path("runs/study") / config.domain)
     out = Path(out) if out else Path("results") / config.domain
+    jobs = plan_study(config, layout)
+    if only:
+        jobs = select_jobs(jobs, only)  # before anything is written: a bad pattern stops here
     layout.root.mkdir(parents=True, exist_ok=True)
     if restore:
         say(describe(restore_results(config, layout, out)))
     (layout.root / "study_config.json").write_text(json.dumps(config.to_json(), indent=1))
-    summary = (
-        run_jobs(plan_study(config, layout), layout.root, config.jobs, progress=progress)
-        if run
-        else RunSummary()
-    )
+    summary = run_jobs(jobs, layout.root, config.jobs, progress=progress) if run else RunSummary()
     results = write_results(config, layout, out, command, summary)
     return summary, results

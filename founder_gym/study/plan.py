@@ -306,6 +306,38 @@ def _video_jobs(
     return jobs
 
 
+class SelectionError(ValueError):
+    """A ``--only`` pattern that selects no job (named in the message)."""
+
+
+def select_jobs(jobs: list[Job], patterns: tuple[str, ...]) -> list[Job]:
+    """The jobs of ``jobs`` whose names contain one of ``patterns`` (``founder-gym study
+    --only``), with every job they wait for, directly or not, in the plan's order.
+
+    A job waited for that is done is kept by the runner without running; one that is not
+    runs first, so a selection never starts a job before the stages it needs.
+
+    Raises:
+        SelectionError: an empty pattern, or one that no job's name contains.
+    """
+    for pattern in patterns:
+        if not pattern or not any(pattern in j.name for j in jobs):
+            names = ", ".join(sorted({j.name.split(" ")[0] for j in jobs}))
+            raise SelectionError(
+                f"--only {pattern!r} matches no job of the study (job names start with "
+                f"{names}; e.g. {jobs[-2].name!r})"
+            )
+    by_name = {j.name: j for j in jobs}
+    chosen = {j.name for j in jobs if any(p in j.name for p in patterns)}
+    frontier = list(chosen)
+    while frontier:
+        for wait in by_name[frontier.pop()].after:
+            if wait not in chosen:
+                chosen.add(wait)
+                frontier.append(wait)
+    return [j for j in jobs if j.name in chosen]
+
+
 def check_plan(jobs: list[Job]) -> None:
     """Every job's name is unique and each waits only for jobs listed before it.
 
