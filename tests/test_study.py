@@ -252,8 +252,13 @@ def _restore_a_lost_study(args, root, out, data, capsys):
     assert plan["learn universal seed0"] == "[done"
     assert plan["evaluate universal-seed0 reach-top-left"] == "[done"
     assert plan["learn temporal_distance reach-top-left seed0"] == "[solo"
+    assert "1 kept in the results until then" in said, said
     study = json.loads((out / "study.json").read_text())
     assert sorted(study["restored"]) == ["random", "universal-seed0"]
+    # the first agent's job runs again; until it has, its committed files stay in the results
+    assert study["carried"] == ["temporal_distance-reach-top-left-seed0"]
+    assert (out / "evals" / study["carried"][0] / "reach-top-left-v0-seed0.json").is_file()
+    assert "FOUNDER" in json.loads((out / "comparison.json").read_text())["methods"]
     assert "learn universal seed0" in study["wall_seconds"]["jobs"]  # its committed time
     assert "FOUNDER (universal)" in json.loads((out / "comparison.json").read_text())["methods"]
     # an agent made with another VLM than the study's is trained again, not restored
@@ -265,6 +270,19 @@ def _restore_a_lost_study(args, root, out, data, capsys):
     assert main([*args, "--restore", "--report"]) == 0
     said = capsys.readouterr().out
     assert "restored 1 agents" in said and "made with VLM mini-0000" in said, said  # random
+    # a lost study folder run again without --restore would drop the committed agents
+    shutil.rmtree(root)
+    capsys.readouterr()
+    assert main([*args, "--report"]) == 2
+    assert "none of them" in capsys.readouterr().out.replace("\n", " ")
+    assert (out / "evals" / "random" / "random.json").is_file()
+    # a study may add prompt sets (only their video jobs are new), not drop them
+    assert main([*args, "--prompt-sets", "cross-view", "--restore", "--report"]) == 0
+    shutil.rmtree(root)
+    capsys.readouterr()
+    assert main([*args, "--restore", "--report"]) == 2
+    assert "['prompt_sets']" in capsys.readouterr().out
+    args = [*args, "--prompt-sets", "cross-view"]
     # another config or another dataset's content is refused, naming it
     assert main([*args, "--episodes", "3", "--restore", "--report"]) == 2
     assert "['episodes']" in capsys.readouterr().out

@@ -76,6 +76,7 @@ def _study(args: argparse.Namespace, console: Console) -> int:
     from founder_gym.study.config import study_preset
     from founder_gym.study.plan import SelectionError, StudyLayout, plan_study, select_jobs
     from founder_gym.study.restore import RestoreError
+    from founder_gym.study.results import ResultsOverwriteError
 
     config = study_preset(
         args.preset,
@@ -130,7 +131,7 @@ def _study(args: argparse.Namespace, console: Console) -> int:
     except RestoreError as error:
         console.print(f"[red]cannot restore: {error}[/red]")
         return 2
-    except SelectionError as error:
+    except (SelectionError, ResultsOverwriteError) as error:
         console.print(f"[red]{error}[/red]", highlight=False)
         return 2
     if args.report:

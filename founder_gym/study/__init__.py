@@ -18,7 +18,7 @@ from pathlib import Path
 from founder_gym.study.config import StudyConfig
 from founder_gym.study.plan import StudyLayout, plan_study, select_jobs
 from founder_gym.study.restore import describe, restore_results
-from founder_gym.study.results import write_results
+from founder_gym.study.results import check_keeps_results, write_results
 from founder_gym.study.runner import RunSummary, run_jobs
 
 
@@ -40,7 +40,8 @@ def run_study(
     ``study.json`` lists the others as pending (a study that spans sessions, reported
     between them). With ``restore=True`` the agents committed in ``out`` are first copied
     back into a study folder that lost them (:func:`~.restore.restore_results`; ``say``
-    gets one line on it). With ``only`` just the jobs whose names contain one of its
+    gets one line on it); without it, a study folder that holds none of the agents
+    committed in ``out`` is refused (:func:`~.results.check_keeps_results`). With ``only`` just the jobs whose names contain one of its
     strings run, with the jobs they wait for (:func:`~.plan.select_jobs`); the results are
     written from every job done, as with ``run=False``."""
     layout = StudyLayout(Path(root) if root else Path("runs/study") / config.domain)
@@ -51,6 +52,8 @@ def run_study(
     layout.root.mkdir(parents=True, exist_ok=True)
     if restore:
         say(describe(restore_results(config, layout, out)))
+    else:
+        check_keeps_results(layout, out)  # a lost study folder would drop what is committed
     (layout.root / "study_config.json").write_text(json.dumps(config.to_json(), indent=1))
     summary = run_jobs(jobs, layout.root, config.jobs, progress=progress) if run else RunSummary()
     results = write_results(config, layout, out, command, summary)

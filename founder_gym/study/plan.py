@@ -6,6 +6,7 @@ Folders of a study ``ROOT`` (default ``runs/study/{domain}``)::
     ROOT/run/                     the shared pretraining (FOUNDER's run folder)
     ROOT/agents/{name}/           one saved agent each, with eval/{task}-v0-seed0.json
     ROOT/hilp/                    HILP's shared pretraining
+    ROOT/committed/{name}/        restored agents whose jobs run again (results only)
     ROOT/logs/{job}.log           each job's output
 
 Order: the dataset; then task by task, every model-based method's agents with their
@@ -69,6 +70,11 @@ class StudyLayout:
     @property
     def hilp(self) -> Path:
         return self.root / "hilp"
+
+    @property
+    def committed(self) -> Path:
+        """Committed agents kept for the results while their jobs run again (restore)."""
+        return self.root / "committed"
 
     @property
     def logs(self) -> Path:

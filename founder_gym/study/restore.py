@@ -7,13 +7,17 @@ evaluated agent's evaluations and its small metadata file (``agent.json``, ``td3
 ...), never its weights. :func:`restore_results` copies those back as agent folders
 without weights, so that the study keeps those agents' jobs done and runs only the rest:
 
-- only into a study of the same config (:data:`RUN_ONLY` fields aside) on a dataset of the
+- only into a study of the same config (:data:`RUN_ONLY` fields aside; a study may add
+  prompt sets, :data:`ADDITIVE_FIELDS`, whose video jobs are new) on a dataset of the
   same content (:meth:`~founder_gym.data.dataset.OfflineDataset.content_digest`): the
   agents trained after the restore learn from a world model trained again from the same
   episodes, config and seed;
 - never an agent whose job runs alone (each method's first agent, HILP's first): those
   train the shared stages that the other jobs wait for, so they run again; their new
-  scores beside the committed ones measure how well a study reproduces;
+  scores beside the committed ones measure how well a study reproduces. Until they have,
+  their committed files wait in ``ROOT/committed/`` (no job sees them), and the results
+  written meanwhile still hold them (``study.json``'s ``carried``), so that running only
+  some jobs (``--only``) or reporting between sessions loses none of the committed agents;
 - a model-based agent only with its task's committed reward-consistency table, which
   tests the agents' behaviours in the shared run (a task without one is trained again);
 - never over a folder that exists: what is on disk wins.
@@ -43,6 +47,9 @@ class RestoreError(ValueError):
 
 # StudyConfig fields that change how a study runs, not what it computes
 RUN_ONLY = ("jobs", "workers")
+# StudyConfig fields whose values only add jobs: the committed ones must be among this
+# study's (a study restored with more prompt sets runs their video jobs, nothing else anew)
+ADDITIVE_FIELDS = ("prompt_sets",)
 # StudyConfig fields added after results were committed, with the value those studies ran
 # with (a committed config without the field ran with it)
 LATER_FIELDS: dict[str, Any] = {"iql_steps": 0}
@@ -51,10 +58,12 @@ LATER_FIELDS: dict[str, Any] = {"iql_steps": 0}
 @dataclass
 class RestoreSummary:
     """What :func:`restore_results` did: the agent folders ``restored``, the committed
-    agents ``skipped`` (name -> why) and the reward-consistency tables restored."""
+    agents ``skipped`` (name -> why), those of them ``carried`` into the results until
+    their jobs run again, and the reward-consistency tables restored."""
 
     restored: list[str] = field(default_factory=list)
     skipped: dict[str, str] = field(default_factory=dict)
+    carried: list[str] = field(default_factory=list)
     reward_eval: list[str] = field(default_factory=list)
 
 
@@ -90,7 +99,13 @@ def _check_same_study(config: StudyConfig, committed: dict[str, Any], where: Pat
     ours = {k: v for k, v in as_json.items() if k not in RUN_ONLY}
     committed_config = {**LATER_FIELDS, **committed.get("config", {})}
     theirs = {k: v for k, v in committed_config.items() if k not in RUN_ONLY}
-    differ = sorted(k for k in set(ours) | set(theirs) if ours.get(k) != theirs.get(k))
+
+    def same(key: str) -> bool:
+        if key in ADDITIVE_FIELDS:
+            return set(theirs.get(key) or ()) <= set(ours.get(key) or ())
+        return ours.get(key) == theirs.get(key)
+
+    differ = sorted(k for k in set(ours) | set(theirs) if not same(k))
     if differ:
         shown = {k: (theirs.get(k), ours.get(k)) for k in differ}
         raise RestoreError(
@@ -155,20 +170,13 @@ def restore_results(
     for folder in sorted(evals.iterdir()) if evals.is_dir() else ():
         marker = agent_marker(folder)
         why = _why_not(folder, marker, layout, solo, model_based, tables, vlm)
+        source = {"from": str(results), "commit": committed.get("commit")}
+        if why == SOLO_REASON and _copy_agent(folder, str(marker), layout.committed, source):
+            summary.carried.append(folder.name)
         if why:
             summary.skipped[folder.name] = why
             continue
-        target = layout.agents / folder.name
-        staging = layout.agents / f".{folder.name}.restoring"
-        shutil.rmtree(staging, ignore_errors=True)
-        (staging / "eval").mkdir(parents=True)
-        shutil.copy2(folder / marker, staging / marker)
-        for path in sorted(folder.glob("*-v0-seed*.json")):
-            shutil.copy2(path, staging / "eval" / path.name)
-        (staging / RESTORED_FILE).write_text(
-            json.dumps({"from": str(results), "commit": committed.get("commit")}, indent=1)
-        )
-        staging.replace(target)  # whole or not at all
+        _copy_agent(folder, str(marker), layout.agents, source)
         summary.restored.append(folder.name)
     for task in config.task_names if model_based else ():
         for suffix in (".json", ".md"):
@@ -181,6 +189,26 @@ def restore_results(
                     summary.reward_eval.append(task)
     _carry_wall_times(config, layout, committed)
     return summary
+
+
+SOLO_REASON = "its job trains shared stages alone: it runs again"
+
+
+def _copy_agent(folder: Path, marker: str, into: Path, source: dict[str, Any]) -> bool:
+    """Copy committed agent ``folder``'s metadata file and evaluations to ``into/NAME``
+    (whole or not at all); False where that folder exists (what is on disk wins)."""
+    target = into / folder.name
+    if target.exists():
+        return False
+    staging = into / f".{folder.name}.restoring"
+    shutil.rmtree(staging, ignore_errors=True)
+    (staging / "eval").mkdir(parents=True)
+    shutil.copy2(folder / marker, staging / marker)
+    for path in sorted(folder.glob("*-v0-seed*.json")):
+        shutil.copy2(path, staging / "eval" / path.name)
+    (staging / RESTORED_FILE).write_text(json.dumps(source, indent=1))
+    staging.replace(target)
+    return True
 
 
 def _why_not(
@@ -198,11 +226,11 @@ def _why_not(
         return "no agent metadata committed (results written before they carried it)"
     if (layout.agents / folder.name).exists():
         return "already in the study folder"
-    if folder.name in solo:
-        return "its job trains shared stages alone: it runs again"
     made_with = agent_vlm(folder)
     if made_with not in (None, vlm):
         return f"made with VLM {made_with}, the study's is {vlm}: it runs again"
+    if folder.name in solo:
+        return SOLO_REASON
     meta = json.loads((folder / marker).read_text())
     if marker == "agent.json" and meta.get("reward") in model_based and not meta.get("universal"):
         tasks = [p.name.split("-v0-seed")[0] for p in folder.glob("*-v0-seed*.json")]
@@ -237,7 +265,8 @@ def describe(summary: RestoreSummary) -> str:
     for reason in summary.skipped.values():
         why[reason] = why.get(reason, 0) + 1
     left = "; ".join(f"{n} not restored: {r}" for r, n in sorted(why.items()))
+    carried = f"; {len(summary.carried)} kept in the results until then" if summary.carried else ""
     return (
         f"restored {len(summary.restored)} agents and {len(summary.reward_eval)} "
-        f"reward-consistency tables" + (f"; {left}" if left else "")
+        f"reward-consistency tables" + (f"; {left}" if left else "") + carried
     )

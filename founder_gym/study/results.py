@@ -12,7 +12,8 @@
     goals/goal-{prompt}.png / .json  each prompt's goal picture from the study's report
                                      (z_g decoded, its heads, the nearest dataset frames)
     study.json                       the command, commit, config, machine, wall times,
-                                     the dataset's content digest, the restored agents,
+                                     the dataset's content digest, the restored agents
+                                     (and those carried until their jobs run again),
                                      each job's training precisions (from its log)
 
 :func:`update_readme` rewrites the README's result tables from those files.
@@ -112,6 +113,45 @@ def _copy_goals(layout: StudyLayout, out: Path) -> list[str]:
     return [p.name for p in pictures]
 
 
+def study_agents(layout: StudyLayout) -> tuple[list[Path], list[Path]]:
+    """The evaluated agent folders whose results a study writes, by name, and those of them
+    carried from its committed results (``ROOT/committed``, :mod:`.restore`) because their
+    jobs have not run again yet; an agent of the study's own wins over a carried one."""
+    found = layout.agents.iterdir() if layout.agents.is_dir() else ()
+    own = {p.name: p for p in found if (p / "eval").is_dir()}
+    kept = layout.committed.iterdir() if layout.committed.is_dir() else ()
+    carried = {p.name: p for p in kept if (p / "eval").is_dir() and p.name not in own}
+    agents = {**own, **carried}
+    return [agents[n] for n in sorted(agents)], [carried[n] for n in sorted(carried)]
+
+
+class ResultsOverwriteError(ValueError):
+    """Committed results that writing a study's results would drop (named in the message)."""
+
+
+def check_keeps_results(layout: StudyLayout, out: str | Path) -> None:
+    """Refuse a study folder that holds none of the agents committed in ``out``: writing its
+    results there would drop every committed agent (a lost study folder, run again without
+    ``--restore``).
+
+    Raises:
+        ResultsOverwriteError: naming the folders and the two ways on.
+    """
+    evals = Path(out) / "evals"
+    committed = sorted(p.name for p in evals.iterdir() if p.is_dir()) if evals.is_dir() else []
+    if not committed:
+        return
+    ours = {p.name for p in study_agents(layout)[0]}
+    if ours & set(committed):
+        return
+    raise ResultsOverwriteError(
+        f"{out} holds {len(committed)} committed agents (e.g. {committed[0]}) and "
+        f"{layout.root} none of them: writing the results there would drop them. Run with "
+        "--restore to copy them back first (same config and dataset content), or give "
+        "--out another folder"
+    )
+
+
 def write_results(
     config: StudyConfig, layout: StudyLayout, out: str | Path, command: str, summary: RunSummary
 ) -> Path:
@@ -121,8 +161,7 @@ def write_results(
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    found = layout.agents.iterdir() if layout.agents.is_dir() else ()
-    agents = sorted(p for p in found if (p / "eval").is_dir())
+    agents, carried = study_agents(layout)
     evals_dir = out / "evals"
     shutil.rmtree(evals_dir, ignore_errors=True)
     for agent in agents:
@@ -169,7 +208,8 @@ def write_results(
         "dataset_digest": _digest(config),
         "agents": [a.name for a in agents],
         "vlms": _vlms(agents),
-        "restored": [a.name for a in agents if (a / RESTORED_FILE).is_file()],
+        "restored": [a.name for a in agents if a not in carried and (a / RESTORED_FILE).is_file()],
+        "carried": [a.name for a in carried],
         "reward_eval": copied,
         "goals": goals,
         "wall_seconds": {"total": round(sum(times.values()), 1), "jobs": times},
