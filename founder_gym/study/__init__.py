@@ -41,19 +41,19 @@ def run_study(
     between them). With ``restore=True`` the agents committed in ``out`` are first copied
     back into a study folder that lost them (:func:`~.restore.restore_results`; ``say``
     gets one line on it); without it, a study folder that holds none of the agents
-    committed in ``out`` is refused (:func:`~.results.check_keeps_results`). With ``only`` just the jobs whose names contain one of its
-    strings run, with the jobs they wait for (:func:`~.plan.select_jobs`); the results are
-    written from every job done, as with ``run=False``."""
+    committed in ``out`` is refused (:func:`~.results.check_keeps_results`). With ``only``
+    just the jobs whose names contain one of its strings run, with the jobs they wait for
+    (:func:`~.plan.select_jobs`); the results are written from every job done."""
     layout = StudyLayout(Path(root) if root else Path("runs/study") / config.domain)
     out = Path(out) if out else Path("results") / config.domain
     jobs = plan_study(config, layout)
     if only:
         jobs = select_jobs(jobs, only)  # before anything is written: a bad pattern stops here
+    if not restore:
+        check_keeps_results(layout, out)  # a lost study folder would drop what is committed
     layout.root.mkdir(parents=True, exist_ok=True)
     if restore:
         say(describe(restore_results(config, layout, out)))
-    else:
-        check_keeps_results(layout, out)  # a lost study folder would drop what is committed
     (layout.root / "study_config.json").write_text(json.dumps(config.to_json(), indent=1))
     summary = run_jobs(jobs, layout.root, config.jobs, progress=progress) if run else RunSummary()
     results = write_results(config, layout, out, command, summary)
