@@ -137,6 +137,59 @@ def test_kill_and_resume_loses_nothing_written(tmp_path):
     assert steps_by_source(out) == {("random", "reach-top-left"): 40000}
 
 
+_ORPHAN_SCRIPT = """
+import multiprocessing as mp, os, signal, sys
+
+
+def work(channel, ready, parent):
+    from founder_gym.data.collect import _send
+
+    ready.set()
+    _send(channel, ("done", 0), parent)  # blocks: the queue is full
+
+
+if __name__ == "__main__":
+    context = mp.get_context("spawn")
+    channel, ready = context.Queue(maxsize=1), context.Event()
+    channel.put(("episode", None))
+    worker = context.Process(target=work, args=(channel, ready, os.getpid()))
+    worker.start()
+    ready.wait(timeout=60)
+    print(worker.pid, flush=True)
+    sys.stdin.readline()
+    os.kill(os.getpid(), signal.SIGKILL)  # the collector dies without draining the queue
+"""
+
+
+def _gone(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/status") as status:
+            return any(line.split()[1:2] == ["Z"] for line in status if line.startswith("State"))
+    except FileNotFoundError:
+        return True
+
+
+def test_worker_blocked_on_a_full_queue_exits_when_the_collector_dies(tmp_path):
+    script = tmp_path / "collector.py"
+    script.write_text(_ORPHAN_SCRIPT)
+    collector = subprocess.Popen(
+        [sys.executable, str(script)], stdin=subprocess.PIPE, stdout=subprocess.PIPE
+    )
+    worker = int(collector.stdout.readline())
+    time.sleep(1.0)  # the worker is blocked in its put by now
+    assert not _gone(worker)
+    collector.stdin.write(b"\n")
+    collector.stdin.flush()
+    collector.wait(timeout=30)
+    deadline = time.time() + 30
+    while time.time() < deadline and not _gone(worker):
+        time.sleep(0.1)
+    alive = not _gone(worker)
+    if alive:
+        os.kill(worker, signal.SIGKILL)
+    assert not alive, "the orphaned worker still waits on the dead collector's queue"
+
+
 def test_recipes():
     parts = recipe("cpu-small-cheetah", "cheetah")
     assert sum(p.steps for p in parts) == pytest.approx(100_000, abs=10)

@@ -48,6 +48,32 @@ def test_embed_once_reuse_and_invalidate(tmp_path):
         load_embeddings(root, "mini-other")
 
 
+def _embed_in_a_process(root, model, queue):
+    vlm = load_vlm("clip", model_id_or_path=model, local_files_only=True, batch_size=32)
+    queue.put(embed_dataset(root, vlm, progress=False)[1])
+
+
+def test_two_processes_embedding_one_dataset_take_turns(tmp_path):
+    import multiprocessing as mp
+
+    root = tmp_path / "reach-v0"
+    collect("reach", [Part("random", "reach-center", 600)], root, progress=False)
+    model = str(save_tiny_clip(tmp_path / "clip"))
+    context = mp.get_context("spawn")
+    queue = context.Queue()
+    procs = [
+        context.Process(target=_embed_in_a_process, args=(root, model, queue)) for _ in range(2)
+    ]
+    for proc in procs:
+        proc.start()
+    for proc in procs:
+        proc.join(timeout=120)
+    assert [proc.exitcode for proc in procs] == [0, 0]
+    assert sorted(queue.get(timeout=5) for _ in procs) == [0, 6]  # the later one reuses all
+    vlm = load_vlm("clip", model_id_or_path=model, local_files_only=True)
+    assert len(load_embeddings(root, vlm.identity)) == 6
+
+
 def test_cli_embed_and_align(tmp_path, capsys):
     from founder_gym.cli.main import main
 

@@ -177,12 +177,26 @@ def _worker(
     torch.set_num_threads(WORKER_TORCH_THREADS)
 
     def sink(episode: Episode) -> None:
-        if os.getppid() != parent:  # the collector died: stop, it cannot write any more
-            os._exit(1)
-        channel.put(("episode", episode))
+        _send(channel, ("episode", episode), parent)
 
     run_job(job, out, sink, config, env_kwargs, experts)
-    channel.put(("done", job.chunk))
+    _send(channel, ("done", job.chunk), parent)
+
+
+def _send(channel: mp.Queue, message: tuple[str, Any], parent: int) -> None:
+    """Put ``message`` on the collector's queue; exit the worker once ``parent`` has died.
+
+    The put has a timeout, so a worker blocked on a full queue that nobody drains any more
+    (its collector was killed) notices and exits instead of waiting forever.
+    """
+    while True:
+        if os.getppid() != parent:  # the collector died: stop, it cannot write any more
+            os._exit(1)
+        try:
+            channel.put(message, timeout=QUEUE_TIMEOUT_S)
+            return
+        except queue.Full:
+            continue
 
 
 def collect(

@@ -5,11 +5,17 @@ first steps of an episode repeat its first frame. Embeddings are stored as
 ``DIR/embeddings/{vlm identity}/{episode}.safetensors`` (float16 ``(N + 1, dim)``) with a
 ``manifest.json`` of per-episode fingerprints: an episode whose file changed is embedded
 again, new episodes are added, and another VLM (other weights) gets its own directory.
+Processes embedding the same dataset with the same VLM take turns on a lock file (``.lock``
+in the cache directory): the later one finds the episodes done and embeds nothing again.
 """
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import json
+import sys
+from collections.abc import Iterator
 from pathlib import Path
 
 import torch
@@ -25,6 +31,7 @@ __all__ = ["cache_dir", "clip_indices", "embed_dataset", "load_embeddings"]
 
 EMBEDDINGS_DIR = "embeddings"
 MANIFEST = "manifest.json"
+LOCK = ".lock"
 
 
 def _fingerprint(dataset: OfflineDataset, index: int) -> str:
@@ -47,33 +54,49 @@ def embed_dataset(
     dataset = OfflineDataset(root)
     out = cache_dir(root, vlm.identity)
     out.mkdir(parents=True, exist_ok=True)
-    manifest_path = out / MANIFEST
-    manifest = json.loads(manifest_path.read_text()) if manifest_path.exists() else {}
-    episodes = manifest.get("episodes", {})
-    todo = [i for i in range(len(dataset)) if episodes.get(str(i)) != _fingerprint(dataset, i)]
-    total = int(sum(dataset.lengths[i] + 1 for i in todo))
-    bar = tqdm(
-        total=total,
-        desc=f"embed {Path(root).name} with {vlm.identity}",
-        unit="clip",
-        disable=not progress,
-    )
-    for i in todo:
-        images = dataset.images(i)
-        embedding = vlm.embed_steps(images)
-        bar.update(len(images))
-        save_file({"embedding": embedding.to(torch.float16)}, str(out / f"{i}.safetensors"))
-        episodes[str(i)] = _fingerprint(dataset, i)
-        manifest = {
-            "vlm": vlm.identity,
-            "dim": vlm.dim,
-            "frames": vlm.frames_per_clip,
-            "episodes": episodes,
-        }
-        atomic_write_json(manifest_path, manifest)
-        release_freed_memory()  # else the heap grows 50 to 70 MiB an episode
-    bar.close()
+    with _exclusive(out / LOCK):
+        manifest_path = out / MANIFEST
+        manifest = json.loads(manifest_path.read_text()) if manifest_path.exists() else {}
+        episodes = manifest.get("episodes", {})
+        todo = [i for i in range(len(dataset)) if episodes.get(str(i)) != _fingerprint(dataset, i)]
+        total = int(sum(dataset.lengths[i] + 1 for i in todo))
+        bar = tqdm(
+            total=total,
+            desc=f"embed {Path(root).name} with {vlm.identity}",
+            unit="clip",
+            disable=not progress,
+        )
+        for i in todo:
+            images = dataset.images(i)
+            embedding = vlm.embed_steps(images)
+            bar.update(len(images))
+            save_file({"embedding": embedding.to(torch.float16)}, str(out / f"{i}.safetensors"))
+            episodes[str(i)] = _fingerprint(dataset, i)
+            manifest = {
+                "vlm": vlm.identity,
+                "dim": vlm.dim,
+                "frames": vlm.frames_per_clip,
+                "episodes": episodes,
+            }
+            atomic_write_json(manifest_path, manifest)
+            release_freed_memory()  # else the heap grows 50 to 70 MiB an episode
+        bar.close()
     return out, len(todo)
+
+
+@contextlib.contextmanager
+def _exclusive(path: Path) -> Iterator[None]:
+    """Hold an exclusive lock on ``path`` (released when the process dies, too)."""
+    with open(path, "a") as handle:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            print(f"waiting for another process embedding into {path.parent}", file=sys.stderr)
+            fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
 
 
 def load_embeddings(root: str | Path, identity: str) -> list[torch.Tensor]:
