@@ -260,6 +260,16 @@ def _restore_a_lost_study(args, root, out, data, capsys):
     assert (out / "evals" / study["carried"][0] / "reach-top-left-v0-seed0.json").is_file()
     assert "FOUNDER" in json.loads((out / "comparison.json").read_text())["methods"]
     assert "learn universal seed0" in study["wall_seconds"]["jobs"]  # its committed time
+    # restored and carried jobs keep their committed seconds and precisions (no logs here)
+    first = "learn temporal_distance reach-top-left seed0"
+    times, was = study["wall_seconds"]["jobs"], committed["wall_seconds"]["jobs"]
+    assert (
+        times[first] == was[first]
+        and times["learn universal seed0"] == was["learn universal seed0"]
+    )
+    for stem in ("learn_temporal_distance_reach-top-left_seed0", "learn_universal_seed0"):
+        assert study["precisions"][stem] == committed["precisions"][stem], stem
+    assert not (root / "logs").is_dir() or not list((root / "logs").glob("learn_*.log"))
     assert "FOUNDER (universal)" in json.loads((out / "comparison.json").read_text())["methods"]
     # an agent made with another VLM than the study's is trained again, not restored
     marker = out / "evals" / "universal-seed0" / "agent.json"

@@ -35,10 +35,13 @@ from pathlib import Path
 from typing import Any
 
 from founder_gym.study.config import StudyConfig
-from founder_gym.study.plan import StudyLayout, plan_study
-from founder_gym.study.runner import JOBS_LOG
+from founder_gym.study.plan import Job, StudyLayout, plan_study
+from founder_gym.study.runner import JOBS_LOG, log_name
 
 RESTORED_FILE = "restored.json"
+# ROOT/COMMITTED_PRECISIONS: the committed training precisions of the restored and carried
+# jobs (by log name; their logs are not restored)
+COMMITTED_PRECISIONS = "committed_precisions.json"
 
 
 class RestoreError(ValueError):
@@ -187,7 +190,8 @@ def restore_results(
                 shutil.copy2(source, target)
                 if suffix == ".json":
                     summary.reward_eval.append(task)
-    _carry_wall_times(config, layout, committed)
+    kept = layout.committed.iterdir() if layout.committed.is_dir() else ()
+    _carry_job_records(config, layout, committed, {p.name for p in kept})
     return summary
 
 
@@ -240,23 +244,58 @@ def _why_not(
     return None
 
 
-def _carry_wall_times(config: StudyConfig, layout: StudyLayout, committed: dict) -> None:
-    """Append the committed seconds of every job that the restore made done (status
-    ``restored``), so that the study's wall times still count them."""
+def _job_agent(job: Job, layout: StudyLayout) -> str | None:
+    """The agent folder name that ``job`` trains or evaluates (None: no agent's job)."""
+    for path in job.done:
+        try:
+            return path.relative_to(layout.agents).parts[0]
+        except ValueError:
+            continue
+    return None
+
+
+def _carry_job_records(
+    config: StudyConfig, layout: StudyLayout, committed: dict, carried: set[str]
+) -> None:
+    """Keep the committed records of every job that the restore made done (status
+    ``restored``) or whose agent waits in ``ROOT/committed`` (``carried``; status
+    ``carried``, until the job runs again): their seconds go to the jobs log, so that the
+    study's wall times still count them, and their training precisions to
+    :data:`COMMITTED_PRECISIONS`, which the results merge under those of the jobs' logs."""
     log = layout.root / JOBS_LOG
     seen = set()
     if log.is_file():
         seen = {json.loads(line)["job"] for line in log.read_text().splitlines() if line}
     seconds = committed.get("wall_seconds", {}).get("jobs", {})
-    lines = [
-        json.dumps({"job": j.name, "status": "restored", "seconds": seconds[j.name]})
-        for j in plan_study(config, layout)
-        if j.name in seconds and j.name not in seen and j.is_done()
-    ]
+    precisions = committed.get("precisions", {})
+    lines, kept = [], {}
+    for job in plan_study(config, layout):
+        status = (
+            "restored"
+            if job.is_done()
+            else "carried"
+            if _job_agent(job, layout) in carried
+            else None
+        )
+        if status is None:
+            continue
+        if job.name in seconds and job.name not in seen:
+            lines.append(
+                json.dumps({"job": job.name, "status": status, "seconds": seconds[job.name]})
+            )
+        stem = Path(log_name(job)).stem
+        if stem in precisions:
+            kept[stem] = precisions[stem]
+    layout.root.mkdir(parents=True, exist_ok=True)
     if lines:
-        layout.root.mkdir(parents=True, exist_ok=True)
         with log.open("a") as out:
             out.write("\n".join(lines) + "\n")
+    if kept:
+        target = layout.root / COMMITTED_PRECISIONS
+        known = json.loads(target.read_text()) if target.is_file() else {}
+        staging = target.with_name(target.name + ".tmp")
+        staging.write_text(json.dumps({**kept, **known}, indent=1, sort_keys=True))
+        staging.replace(target)
 
 
 def describe(summary: RestoreSummary) -> str:

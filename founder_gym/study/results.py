@@ -31,7 +31,12 @@ from typing import Any
 from founder_gym.common.precision import cpu_model
 from founder_gym.study.config import StudyConfig
 from founder_gym.study.plan import StudyLayout, plan_study, video_prompts
-from founder_gym.study.restore import RESTORED_FILE, agent_marker, agent_vlm
+from founder_gym.study.restore import (
+    COMMITTED_PRECISIONS,
+    RESTORED_FILE,
+    agent_marker,
+    agent_vlm,
+)
 from founder_gym.study.runner import JOBS_LOG, RunSummary
 
 README_BEGIN = "<!-- study:{domain} -->"
@@ -52,30 +57,33 @@ def _commit() -> str | None:
 
 def _wall_times(root: Path) -> dict[str, float]:
     """Seconds of each job that ran, over every run of the study (the last one counts), and
-    of each job restored from committed results (their committed seconds)."""
+    of each job restored or carried from committed results (their committed seconds, until
+    a carried job runs again)."""
     times: dict[str, float] = {}
     log = root / JOBS_LOG
     if log.is_file():
         for line in log.read_text().splitlines():
             entry = json.loads(line)
-            if entry["status"] in ("ran", "restored"):
+            if entry["status"] in ("ran", "restored", "carried"):
                 times[entry["job"]] = entry["seconds"]
     return times
 
 
 def _precisions(root: Path) -> dict[str, list[str]]:
     """Per job that logged one: the precisions its stages trained in (each trained stage
-    prints ``...: precision bf16 (probe 2x fp32), ...`` at start; the machine chooses)."""
+    prints ``...: precision bf16 (probe 2x fp32), ...`` at start; the machine chooses).
+    Restored and carried jobs keep their committed ones, unless their own log says."""
     import re
 
     pattern = re.compile(r": precision (fp32|bf16)\b")
-    found: dict[str, list[str]] = {}
+    committed = root / COMMITTED_PRECISIONS
+    found: dict[str, list[str]] = json.loads(committed.read_text()) if committed.is_file() else {}
     for log in sorted((root / "logs").glob("*.log")):
         text = log.read_text(errors="replace")
         used = sorted(set(pattern.findall(text.replace("\r", "\n"))))
         if used:
             found[log.stem] = used
-    return found
+    return dict(sorted(found.items()))
 
 
 def _compact(path: Path) -> dict[str, Any]:

@@ -51,7 +51,8 @@ def _raise_on_term(signum: int, frame: object) -> None:
     raise SystemExit(128 + signum)
 
 
-def _log_name(job: Job) -> str:
+def log_name(job: Job) -> str:
+    """The file name of ``job``'s log under ``ROOT/logs``."""
     return "".join(c if c.isalnum() or c in "-_." else "_" for c in job.name) + ".log"
 
 
@@ -59,7 +60,7 @@ def _start(job: Job, logs: Path, threads: int) -> tuple[subprocess.Popen, Path, 
     env = dict(os.environ)
     env.update(dict.fromkeys(THREAD_VARIABLES, str(threads)))
     env.setdefault("MUJOCO_GL", "egl")
-    log = logs / _log_name(job)
+    log = logs / log_name(job)
     command = [sys.executable, "-m", "founder_gym.cli.main", *job.argv]
     with log.open("w") as out:
         out.write("$ founder-gym " + " ".join(job.argv) + "\n")
