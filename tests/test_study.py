@@ -300,6 +300,14 @@ def _restore_a_lost_study(args, root, out, data, capsys):
     collect("reach", [Part("random", "reach-center", 600)], data, seed=1, progress=False)
     assert main([*args, "--restore", "--report"]) == 2
     assert "content digest" in capsys.readouterr().out
+    # the same seed with another worker count collects other episodes; the refusal says so
+    shutil.rmtree(data)
+    again = ["collect", "reach", "--task", "reach-center", "--steps", "600", "--workers", "2"]
+    assert main([*again, "--out", str(data)]) == 0
+    capsys.readouterr()
+    assert main([*args, "--restore", "--report"]) == 2
+    said = " ".join(capsys.readouterr().out.split())
+    assert "content digest" in said and "collected with --workers 2" in said, said
 
 
 STOPPED_STUDY = """

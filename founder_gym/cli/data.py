@@ -106,9 +106,6 @@ def _collect(args: argparse.Namespace, console: Console) -> int:
     return 0
 
 
-COLLECT_LOG = "collect_runs.jsonl"
-
-
 def _log_collection(out: Path, args: argparse.Namespace, report: object) -> None:
     """Append what this run wrote and how long it took to ``DIR/collect_runs.jsonl`` (a
     dataset's collection time is the sum over its resumed runs)."""
@@ -125,6 +122,8 @@ def _log_collection(out: Path, args: argparse.Namespace, report: object) -> None
         "seconds": round(report.seconds, 1),
         "total_steps": report.total_steps,
     }
+    from founder_gym.data.collect import COLLECT_LOG
+
     with open(out / COLLECT_LOG, "a") as f:
         f.write(json.dumps(entry) + "\n")
 

@@ -5,7 +5,9 @@ Every part (policy, task, transitions) is cut into jobs; jobs run in this proces
 episode ids stay contiguous). Rerunning the same command after an interruption counts what
 each source already holds and collects only the rest.
 
-- ``random`` and ``expert`` parts are split across the workers. Expert episodes come from
+- ``random`` and ``expert`` parts are split across the workers, each piece with its own
+  seed: the episodes (the dataset's content digest) depend on the worker count, so a
+  recollection matches only with the same ``workers``. Expert episodes come from
   the shipped experts (or ``experts_dir``) at stages of increasing competence with action
   noise (:mod:`founder_gym.data.expert_rollout`); ``train_experts`` first trains the
   domain's RL experts on the state into ``DATASET/experts/runs/`` (resumable) and records
@@ -44,6 +46,8 @@ from founder_gym.tasks import get_task, tasks_of_domain
 
 POLICIES = ("random", "explore", "expert")
 EXPERTS_DIR = "experts"
+# DIR/COLLECT_LOG: one line per collect run (recipe, workers, steps, seconds)
+COLLECT_LOG = "collect_runs.jsonl"
 QUEUE_TIMEOUT_S = 1.0
 WORKER_TORCH_THREADS = 1
 

@@ -138,8 +138,25 @@ def _check_same_data(config: StudyConfig, committed: dict[str, Any], where: Path
     if found != recorded:
         raise RestoreError(
             f"{config.dataset_dir} is not the dataset of {where}: its content digest is "
-            f"{found}, the results' {recorded} (another recipe, seed or collection)"
+            f"{found}, the results' {recorded} (another recipe, seed or collection; "
+            f"{_collected_with(config.dataset_dir)})"
         )
+
+
+def _collected_with(dataset: Path) -> str:
+    """The worker counts that ``dataset``'s collect runs used, as a hint (a recipe's parts
+    are cut into one piece per worker, so another count collects other episodes)."""
+    from founder_gym.data.collect import COLLECT_LOG
+
+    log = Path(dataset) / COLLECT_LOG
+    lines = log.read_text().splitlines() if log.is_file() else []
+    workers = sorted({json.loads(line).get("workers") for line in lines if line.strip()} - {None})
+    if not workers:
+        return "its collect runs are not recorded"
+    return (
+        f"it was collected with --workers {', '.join(map(str, workers))}: the episodes depend "
+        "on the worker count, so recollect with the committed dataset's"
+    )
 
 
 def _solo_agents(config: StudyConfig, layout: StudyLayout) -> set[str]:
