@@ -286,6 +286,7 @@ def _restore_a_lost_study(args, root, out, data, capsys):
     assert main([*args, "--report"]) == 2
     assert "none of them" in capsys.readouterr().out.replace("\n", " ")
     assert (out / "evals" / "random" / "random.json").is_file()
+    _carry_an_agent_without_its_table(out, data)
     # a study may add prompt sets (only their video jobs are new), not drop them
     assert main([*args, "--prompt-sets", "cross-view", "--restore", "--report"]) == 0
     shutil.rmtree(root)
@@ -308,6 +309,40 @@ def _restore_a_lost_study(args, root, out, data, capsys):
     assert main([*args, "--restore", "--report"]) == 2
     said = " ".join(capsys.readouterr().out.split())
     assert "content digest" in said and "collected with --workers 2" in said, said
+
+
+def _carry_an_agent_without_its_table(out, data):
+    """A model-based agent whose task has no committed reward-consistency table is not
+    restored (its job runs again), and its committed files stay in the results until then
+    (a copy of the committed results, as a study with tables and two seeds)."""
+    import shutil
+
+    from founder_gym.study import run_study
+    from founder_gym.study.config import study_preset
+
+    other, other_root = out.parent / "with-tables", out.parent / "with-tables-study"
+    shutil.copytree(out, other)
+    record = json.loads((other / "study.json").read_text())
+    record["config"] = {**record["config"], "reward_eval": True, "seeds": [0, 1]}
+    (other / "study.json").write_text(json.dumps(record))
+    first = other / "evals" / "temporal_distance-reach-top-left-seed0"
+    second = first.with_name("temporal_distance-reach-top-left-seed1")
+    shutil.copytree(first, second)
+    config = study_preset(
+        "tiny",
+        "reach",
+        tasks=("reach-top-left",),
+        dataset=str(data),
+        reward_eval=True,
+        seeds=(0, 1),
+    )
+    said = []
+    run_study(config, other_root, other, "test", run=False, restore=True, say=said.append)
+    assert "no committed reward-consistency table of ['reach-top-left']" in said[0], said
+    record = json.loads((other / "study.json").read_text())
+    assert sorted(record["carried"]) == sorted([first.name, second.name]), record["carried"]
+    assert (other / "evals" / second.name / "reach-top-left-v0-seed0.json").is_file()
+    assert not (other_root / "agents" / second.name).exists()  # its job runs again
 
 
 STOPPED_STUDY = """

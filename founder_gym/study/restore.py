@@ -14,12 +14,13 @@ without weights, so that the study keeps those agents' jobs done and runs only t
   episodes, config and seed;
 - never an agent whose job runs alone (each method's first agent, HILP's first): those
   train the shared stages that the other jobs wait for, so they run again; their new
-  scores beside the committed ones measure how well a study reproduces. Until they have,
-  their committed files wait in ``ROOT/committed/`` (no job sees them), and the results
-  written meanwhile still hold them (``study.json``'s ``carried``), so that running only
-  some jobs (``--only``) or reporting between sessions loses none of the committed agents;
+  scores beside the committed ones measure how well a study reproduces;
 - a model-based agent only with its task's committed reward-consistency table, which
   tests the agents' behaviours in the shared run (a task without one is trained again);
+- until the jobs of the agents of those two kinds have run again, their committed files
+  wait in ``ROOT/committed/`` (no job sees them), and the results written meanwhile still
+  hold them (``study.json``'s ``carried``), so that running only some jobs (``--only``) or
+  reporting between sessions loses none of the committed agents;
 - never over a folder that exists: what is on disk wins.
 
 Each restored folder holds ``restored.json`` (where from, the results' commit). Loading a
@@ -191,7 +192,8 @@ def restore_results(
         marker = agent_marker(folder)
         why = _why_not(folder, marker, layout, solo, model_based, tables, vlm)
         source = {"from": str(results), "commit": committed.get("commit")}
-        if why == SOLO_REASON and _copy_agent(folder, str(marker), layout.committed, source):
+        carry = why == SOLO_REASON or str(why).startswith(NO_TABLE_REASON)
+        if carry and _copy_agent(folder, str(marker), layout.committed, source):
             summary.carried.append(folder.name)
         if why:
             summary.skipped[folder.name] = why
@@ -213,6 +215,7 @@ def restore_results(
 
 
 SOLO_REASON = "its job trains shared stages alone: it runs again"
+NO_TABLE_REASON = "no committed reward-consistency table of"  # then the tasks; it runs again
 
 
 def _copy_agent(folder: Path, marker: str, into: Path, source: dict[str, Any]) -> bool:
@@ -257,7 +260,7 @@ def _why_not(
         tasks = [p.name.split("-v0-seed")[0] for p in folder.glob("*-v0-seed*.json")]
         missing = [t for t in tasks if not (tables / f"{t}.json").is_file()]
         if missing:
-            return f"no committed reward-consistency table of {missing}: its behaviour is needed"
+            return f"{NO_TABLE_REASON} {missing}: its behaviour is needed, it runs again"
     return None
 
 
