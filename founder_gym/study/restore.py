@@ -156,7 +156,7 @@ def _collected_with(dataset: Path) -> str:
         return "its collect runs are not recorded"
     return (
         f"it was collected with --workers {', '.join(map(str, workers))}: the episodes depend "
-        "on the worker count, so recollect with the committed dataset's"
+        "on the worker count, so recollect with the committed dataset's count"
     )
 
 
