@@ -190,9 +190,8 @@ def restore_results(
     evals = results / "evals"
     for folder in sorted(evals.iterdir()) if evals.is_dir() else ():
         marker = agent_marker(folder)
-        why = _why_not(folder, marker, layout, solo, model_based, tables, vlm)
+        why, carry = _why_not(folder, marker, layout, solo, model_based, tables, vlm)
         source = {"from": str(results), "commit": committed.get("commit")}
-        carry = why == SOLO_REASON or str(why).startswith(NO_TABLE_REASON)
         if carry and _copy_agent(folder, str(marker), layout.committed, source):
             summary.carried.append(folder.name)
         if why:
@@ -215,7 +214,6 @@ def restore_results(
 
 
 SOLO_REASON = "its job trains shared stages alone: it runs again"
-NO_TABLE_REASON = "no committed reward-consistency table of"  # then the tasks; it runs again
 
 
 def _copy_agent(folder: Path, marker: str, into: Path, source: dict[str, Any]) -> bool:
@@ -243,25 +241,27 @@ def _why_not(
     model_based: set[str],
     tables: Path,
     vlm: str,
-) -> str | None:
-    """Why the committed agent ``folder`` is not restored (None: it is); ``vlm`` is the
-    study's VLM identity."""
+) -> tuple[str | None, bool]:
+    """Why the committed agent ``folder`` is not restored (None: it is), and whether its
+    committed files are carried in the results until its job runs again (the study's own
+    config and VLM would make it again); ``vlm`` is the study's VLM identity."""
     if marker is None:
-        return "no agent metadata committed (results written before they carried it)"
+        return "no agent metadata committed (results written before they carried it)", False
     if (layout.agents / folder.name).exists():
-        return "already in the study folder"
+        return "already in the study folder", False
     made_with = agent_vlm(folder)
     if made_with not in (None, vlm):
-        return f"made with VLM {made_with}, the study's is {vlm}: it runs again"
+        return f"made with VLM {made_with}, the study's is {vlm}: it runs again", False
     if folder.name in solo:
-        return SOLO_REASON
+        return SOLO_REASON, True
     meta = json.loads((folder / marker).read_text())
     if marker == "agent.json" and meta.get("reward") in model_based and not meta.get("universal"):
         tasks = [p.name.split("-v0-seed")[0] for p in folder.glob("*-v0-seed*.json")]
         missing = [t for t in tasks if not (tables / f"{t}.json").is_file()]
         if missing:
-            return f"{NO_TABLE_REASON} {missing}: its behaviour is needed, it runs again"
-    return None
+            why = f"no committed reward-consistency table of {missing}: its behaviour is needed"
+            return why + ", it runs again", True
+    return None, False
 
 
 def _job_agent(job: Job, layout: StudyLayout) -> str | None:
