@@ -31,6 +31,7 @@ import time
 from pathlib import Path
 
 import torch
+from behavior_train import cpu_line
 
 from founder_gym.worldmodel import WorldModel, preset
 
@@ -64,19 +65,6 @@ def peak_gflops() -> dict[str, float]:
                 t = _timed(lambda x=x: conv(x), 3)
                 out[f"conv_{name}"] = 2 * batch * 64 * 64 * 9 * 32 * 32 / t / 1e9
     return out
-
-
-def cpu_line() -> str:
-    """``lscpu``'s model name and its bf16-relevant flags."""
-    try:
-        text = subprocess.run(["lscpu"], capture_output=True, text=True, check=True).stdout
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown CPU"
-    lines = text.splitlines()
-    model = next((ln.split(":", 1)[1].strip() for ln in lines if "Model name" in ln), "?")
-    flags = next((ln for ln in lines if ln.startswith("Flags")), "")
-    has = [f for f in ("amx_bf16", "avx512_bf16", "avx512f", "avx2") if f" {f}" in flags]
-    return f"{model} ({', '.join(has) or 'no avx2'})"
 
 
 def max_rss_mb(time_report: str, default: float) -> float:
